@@ -1,0 +1,266 @@
+"""`VisualHandEnv`: an Adroit task seen through on-board sensing only.
+
+The student observes the last `frames` camera renders, proprioception and touch.
+The expert's compact state (the gymnasium-robotics observation) is not part of
+the observation; it is in `info["state"]` at every reset and step, so an expert
+can act on, or label, every visited state.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+from typing import Any
+
+import gymnasium
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from dexvil.render import QUALITIES, create_renderer
+from dexvil.tasks import PALM_SITE, TOUCH_SENSOR_PREFIX, TaskSpec, get_task
+
+with contextlib.redirect_stderr(io.StringIO()):
+    # gymnasium-robotics prints a notice about the *dense* v1 rewards on import;
+    # dexvil uses the sparse variants and measures success, so it is noise here.
+    import gymnasium_robotics
+
+gymnasium.register_envs(gymnasium_robotics)
+
+TOUCH_MODES = ("binary", "raw", "off")
+MIN_SIZE = 16
+
+
+def make_env(
+    task: str,
+    camera: str | None = "vil_camera",
+    size: int = 128,
+    frames: int = 3,
+    touch: str = "binary",
+    proprio: bool = True,
+    quality: str = "fast",
+    horizon: int | None = None,
+    render_mode: str | None = None,
+) -> VisualHandEnv:
+    """Make the visual env of `task` (door, hammer, pen or relocate).
+
+    `camera=None` renders nothing (a state-only env, for experts); `touch` is
+    "binary" (contact on/off), "raw" (sensor values) or "off"; `horizon`
+    defaults to the task's.
+    """
+    return VisualHandEnv(
+        task,
+        camera=camera,
+        size=size,
+        frames=frames,
+        touch=touch,
+        proprio=proprio,
+        quality=quality,
+        horizon=horizon,
+        render_mode=render_mode,
+    )
+
+
+class VisualHandEnv(gymnasium.Env):
+    """A gymnasium env with a `Dict` observation: `rgb`, `proprio`, `touch`."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
+
+    def __init__(
+        self,
+        task: str,
+        camera: str | None = "vil_camera",
+        size: int = 128,
+        frames: int = 3,
+        touch: str = "binary",
+        proprio: bool = True,
+        quality: str = "fast",
+        horizon: int | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        spec = get_task(task)
+        _check_arguments(spec, camera, size, frames, touch, quality, horizon, render_mode)
+        self.task: TaskSpec = spec
+        self.camera = camera
+        self.size = size
+        self.frames = frames
+        self.touch_mode = touch
+        self.use_proprio = proprio
+        self.horizon = horizon or spec.horizon
+        self.render_mode = render_mode
+
+        self._sim = gymnasium.make(spec.env_id, disable_env_checker=True).unwrapped
+        self.model: mujoco.MjModel = self._sim.model
+        self.data: mujoco.MjData = self._sim.data
+        self._palm_site = self.model.site(PALM_SITE).id
+        self._touch_index = np.asarray(spec.touch_sensors)
+        _check_touch_sensors(self.model, spec)
+        self._field_arrays = [
+            _model_field(self.model, field.kind, field.name, field.attribute) for field in spec.randomised
+        ]
+
+        self.action_space = self._sim.action_space
+        self.observation_space = spaces.Dict(self._observation_spaces())
+
+        self._renderer = create_renderer(self.model, size, quality) if camera else None
+        self._ring = np.zeros((frames, size, size, 3), np.uint8) if camera else None
+        self._head = 0
+        self._steps = 0
+        self._goal_steps = 0
+
+    # ----------------------------------------------------------------- spaces
+    def _observation_spaces(self) -> dict[str, spaces.Space]:
+        result: dict[str, spaces.Space] = {}
+        if self.camera:
+            result["rgb"] = spaces.Box(0, 255, (self.frames, self.size, self.size, 3), np.uint8)
+        if self.use_proprio:
+            result["proprio"] = spaces.Box(-np.inf, np.inf, (self.task.proprio_dim,), np.float32)
+        if self.touch_mode == "binary":
+            result["touch"] = spaces.Box(0.0, 1.0, (len(self.task.touch_sensors),), np.float32)
+        elif self.touch_mode == "raw":
+            result["touch"] = spaces.Box(0.0, np.inf, (len(self.task.touch_sensors),), np.float32)
+        return result
+
+    # ------------------------------------------------------------ gymnasium
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        state, _ = self._sim.reset(seed=seed)
+        self._steps = 0
+        self._goal_steps = 0
+        if self._ring is not None:
+            self._render_into(0)
+            self._ring[1:] = self._ring[0]
+            self._head = 0
+        return self._observation(), self._info(state, goal_achieved=False)
+
+    def step(
+        self, action: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        state, reward, _, _, sim_info = self._sim.step(action)
+        goal_achieved = bool(sim_info["success"])
+        self._steps += 1
+        self._goal_steps += goal_achieved
+        if self._ring is not None:
+            self._head = (self._head + 1) % self.frames
+            self._render_into(self._head)
+        truncated = self._steps >= self.horizon
+        return self._observation(), float(reward), False, truncated, self._info(state, goal_achieved)
+
+    def render(self) -> np.ndarray | None:
+        """The latest camera frame (render_mode "rgb_array")."""
+        if self.render_mode != "rgb_array" or self._ring is None:
+            return None
+        return self._ring[self._head].copy()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self._sim.close()
+
+    # ------------------------------------------------------------ sim state
+    @property
+    def sim_state_size(self) -> int:
+        return self.model.nq + self.model.nv + sum(field.size for field in self.task.randomised)
+
+    def get_sim_state(self) -> np.ndarray:
+        """qpos, qvel and the randomised model fields, flat (float64)."""
+        parts = [self.data.qpos, self.data.qvel, *self._field_arrays]
+        return np.concatenate([np.asarray(part, np.float64).ravel() for part in parts])
+
+    def set_sim_state(self, sim_state: np.ndarray) -> None:
+        """Restore a state from `get_sim_state` (then `render_frame` shows it)."""
+        sim_state = np.asarray(sim_state, np.float64)
+        if sim_state.shape != (self.sim_state_size,):
+            raise ValueError(
+                f"A {self.task.name} sim state has {self.sim_state_size} values, got shape {sim_state.shape}."
+            )
+        nq, nv = self.model.nq, self.model.nv
+        offset = nq + nv
+        for field, array in zip(self.task.randomised, self._field_arrays):
+            array[:] = sim_state[offset : offset + field.size]
+            offset += field.size
+        self._sim.set_state(sim_state[:nq], sim_state[nq : nq + nv])
+
+    def compact_state(self) -> np.ndarray:
+        """The expert's observation of the current sim state."""
+        return self._sim._get_obs()
+
+    def render_frame(self) -> np.ndarray:
+        """Render the current sim state from the env's camera (a new array)."""
+        if self._renderer is None:
+            raise ValueError("This env has no camera (camera=None): it renders nothing.")
+        self._renderer.update_scene(self.data, camera=self.camera)
+        return self._renderer.render()
+
+    # -------------------------------------------------------------- helpers
+    def _render_into(self, slot: int) -> None:
+        self._renderer.update_scene(self.data, camera=self.camera)
+        self._renderer.render(out=self._ring[slot])
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        obs: dict[str, np.ndarray] = {}
+        if self._ring is not None:
+            order = (self._head + 1 + np.arange(self.frames)) % self.frames
+            obs["rgb"] = self._ring[order]
+        if self.use_proprio:
+            robot = self.task.robot_dof
+            obs["proprio"] = np.concatenate(
+                [self.data.qpos[:robot], self.data.qvel[:robot], self.data.site_xpos[self._palm_site]]
+            ).astype(np.float32)
+        if self.touch_mode != "off":
+            values = self.data.sensordata[self._touch_index]
+            obs["touch"] = (values > 0).astype(np.float32) if self.touch_mode == "binary" else values.astype(np.float32)
+        return obs
+
+    def _info(self, state: np.ndarray, goal_achieved: bool) -> dict[str, Any]:
+        return {
+            "state": np.asarray(state, np.float64),
+            "success": goal_achieved,
+            "goal_achieved_steps": self._goal_steps,
+            "episode_success": self.task.is_success(self._goal_steps),
+        }
+
+
+def _model_field(model: mujoco.MjModel, kind: str, name: str, attribute: str) -> np.ndarray:
+    """A writable view of one body's or site's `pos`/`quat` in `model`."""
+    index = model.body(name).id if kind == "body" else model.site(name).id
+    return getattr(model, f"{kind}_{attribute}")[index]
+
+
+def _check_arguments(
+    spec: TaskSpec,
+    camera: str | None,
+    size: int,
+    frames: int,
+    touch: str,
+    quality: str,
+    horizon: int | None,
+    render_mode: str | None,
+) -> None:
+    if camera is not None and camera not in spec.cameras:
+        raise ValueError(
+            f"Unknown camera {camera!r} for task {spec.name!r}: choose one of {', '.join(spec.cameras)}."
+        )
+    if size < MIN_SIZE:
+        raise ValueError(f"Image size must be at least {MIN_SIZE} pixels, got {size}.")
+    if frames < 1:
+        raise ValueError(f"The frame stack needs at least 1 frame, got frames={frames}.")
+    if touch not in TOUCH_MODES:
+        raise ValueError(f"Unknown touch mode {touch!r}: choose one of {', '.join(TOUCH_MODES)}.")
+    if quality not in QUALITIES:
+        raise ValueError(f"Unknown render quality {quality!r}: choose one of {', '.join(QUALITIES)}.")
+    if horizon is not None and horizon < 1:
+        raise ValueError(f"The horizon must be at least 1 step, got {horizon}.")
+    if render_mode not in (None, "rgb_array"):
+        raise ValueError(f"Unknown render mode {render_mode!r}: only 'rgb_array' is supported.")
+
+
+def _check_touch_sensors(model: mujoco.MjModel, spec: TaskSpec) -> None:
+    names = [model.sensor(int(np.searchsorted(model.sensor_adr, i))).name for i in spec.touch_sensors]
+    if not all(name.startswith(TOUCH_SENSOR_PREFIX) for name in names):
+        raise RuntimeError(
+            f"The {spec.name} model's touch sensors moved (found {names}); dexvil's task table needs updating."
+        )

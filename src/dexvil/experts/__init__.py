@@ -1,0 +1,33 @@
+"""Compact-state expert policies: the published DAPG policies, read safely."""
+
+from dexvil.experts.manifest import DEFAULT_VARIANT, MANIFEST, VARIANTS, ExpertFile, manifest_entry
+from dexvil.experts.pickle_reader import UnsafePickleError, read_mjrl_policy
+from dexvil.experts.policy import ChecksumError, ExpertPolicy
+from dexvil.experts.store import (
+    EXPERTS_URL_ENV,
+    ExpertFetchError,
+    cache_dir,
+    expert_path,
+    fetch_expert,
+    import_expert,
+    load_expert,
+)
+
+__all__ = [
+    "DEFAULT_VARIANT",
+    "EXPERTS_URL_ENV",
+    "MANIFEST",
+    "VARIANTS",
+    "ChecksumError",
+    "ExpertFetchError",
+    "ExpertFile",
+    "ExpertPolicy",
+    "UnsafePickleError",
+    "cache_dir",
+    "expert_path",
+    "fetch_expert",
+    "import_expert",
+    "load_expert",
+    "manifest_entry",
+    "read_mjrl_policy",
+]

@@ -1,0 +1,149 @@
+"""Roll out any policy in `VisualHandEnv`s, in parallel worker processes.
+
+Each worker builds its env (and GL context) once, inside the worker: GL
+contexts do not survive `fork`, so workers are started with `spawn`.
+Episode i of a call runs with `seeds[i]` whichever worker takes it.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import time
+from collections.abc import Callable, Iterable, Mapping
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from tqdm import tqdm
+
+from dexvil.env import VisualHandEnv, make_env
+
+
+class Policy(Protocol):
+    """What rollouts need of a policy (experts, students and mixtures alike).
+
+    `act` receives the env's observation plus the expert's compact state under
+    "state"; each policy reads the keys it is allowed to see.
+    """
+
+    def reset(self) -> None: ...
+
+    def act(self, obs: Mapping[str, np.ndarray]) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The arguments of `make_env`, as a value that can be sent to workers."""
+
+    task: str
+    camera: str | None = "vil_camera"
+    size: int = 128
+    frames: int = 3
+    touch: str = "binary"
+    proprio: bool = True
+    quality: str = "fast"
+    horizon: int | None = None
+
+    def make(self) -> VisualHandEnv:
+        return make_env(**asdict(self))
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    seed: int
+    success: bool
+    goal_achieved_steps: int
+    episode_return: float
+    length: int
+    seconds: float
+
+
+StepCallback = Callable[[Mapping[str, np.ndarray], np.ndarray, Mapping[str, Any]], None]
+
+
+def run_episode(
+    env: VisualHandEnv, policy: Policy, seed: int, on_step: StepCallback | None = None
+) -> EpisodeResult:
+    """One episode from `env.reset(seed=seed)` to the horizon.
+
+    `on_step(obs, action, info)` sees every observation the policy acted on.
+    """
+    start = time.perf_counter()
+    obs, info = env.reset(seed=seed)
+    policy.reset()
+    total, length, done = 0.0, 0, False
+    while not done:
+        action = policy.act({**obs, "state": info["state"]})
+        if on_step is not None:
+            on_step(obs, action, info)
+        obs, reward, terminated, truncated, info = env.step(action)
+        total += reward
+        length += 1
+        done = terminated or truncated
+    return EpisodeResult(
+        seed=seed,
+        success=bool(info["episode_success"]),
+        goal_achieved_steps=int(info["goal_achieved_steps"]),
+        episode_return=total,
+        length=length,
+        seconds=time.perf_counter() - start,
+    )
+
+
+def run_episodes(
+    env_config: EnvConfig,
+    policy: Policy,
+    seeds: Iterable[int],
+    *,
+    workers: int = 1,
+    progress: bool = True,
+    description: str = "episodes",
+) -> list[EpisodeResult]:
+    """Run one episode per seed with `workers` processes; results in seed order."""
+    seeds = list(seeds)
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}.")
+    bar = tqdm(total=len(seeds), desc=description, unit="ep", disable=not progress, dynamic_ncols=True)
+    results: list[EpisodeResult] = []
+
+    def record(result: EpisodeResult) -> None:
+        results.append(result)
+        bar.update(1)
+        bar.set_postfix(success=f"{np.mean([r.success for r in results]):.2f}")
+
+    try:
+        if workers == 1 or len(seeds) <= 1:
+            env = env_config.make()
+            try:
+                for seed in seeds:
+                    record(run_episode(env, policy, seed))
+            finally:
+                env.close()
+        else:
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(
+                max_workers=min(workers, len(seeds)),
+                mp_context=context,
+                initializer=_init_worker,
+                initargs=(env_config, policy),
+            ) as pool:
+                for future in as_completed([pool.submit(_worker_episode, seed) for seed in seeds]):
+                    record(future.result())
+    finally:
+        bar.close()
+    position = {seed: i for i, seed in enumerate(seeds)}
+    return sorted(results, key=lambda r: position[r.seed])
+
+
+# Process-local state of a pool worker: its env and policy, built once by _init_worker.
+_worker: dict[str, Any] = {}
+
+
+def _init_worker(env_config: EnvConfig, policy: Policy) -> None:
+    _worker["env"] = env_config.make()
+    _worker["policy"] = policy
+
+
+def _worker_episode(seed: int) -> EpisodeResult:
+    return run_episode(_worker["env"], _worker["policy"], seed)
