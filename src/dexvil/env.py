@@ -138,7 +138,14 @@ class VisualHandEnv(gymnasium.Env):
     def step(
         self, action: np.ndarray
     ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        state, reward, _, _, sim_info = self._sim.step(action)
+        _, reward, _, _, sim_info = self._sim.step(action)
+        # mj_step leaves positions (xpos), sensors and contacts computed for the state
+        # *before* its last integration; recompute them for the current state, so that
+        # frames, touch, proprio and the expert's state all describe it, and a stored
+        # sim state reproduces them exactly. Dynamics are unchanged (mj_forward does not
+        # touch the solver's warm start).
+        mujoco.mj_forward(self.model, self.data)
+        state = self._sim._get_obs()
         goal_achieved = bool(sim_info["success"])
         self._steps += 1
         self._goal_steps += goal_achieved

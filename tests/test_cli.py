@@ -1,0 +1,71 @@
+"""The CLI, run in-process through `main([...])`."""
+
+import json
+import subprocess
+import sys
+
+import imageio.v2 as imageio
+import pytest
+
+from dexvil.cli import main
+
+
+def test_tasks_table(capsys):
+    assert main(["tasks"]) == 0
+    out = capsys.readouterr().out
+    assert "AdroitHandPenSparse-v1" in out and "view_5" in out
+
+
+def test_experts_fetch_list_and_eval_json(capsys):
+    assert main(["experts", "fetch", "--task", "door", "--task", "pen"]) == 0
+    assert "hand_dapg door:" in capsys.readouterr().out
+    assert main(["experts", "list"]) == 0
+    listing = capsys.readouterr().out
+    assert listing.count("cached ") >= 2 and "aravindr93/hand_dapg/9a1de23" in listing
+    assert main(["experts", "eval", "--task", "pen", "--episodes", "3", "--seed", "5", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert {"success_rate", "episodes", "mean_return", "seconds_per_episode"} <= set(report)
+    assert report["episodes"] == 3 and [e["seed"] for e in report["per_episode"]] == [5, 6, 7]
+    assert report["horizon"] == 100
+
+
+def test_experts_eval_text(capsys):
+    assert main(["experts", "eval", "--task", "door", "--episodes", "2", "--workers", "2", "--horizon", "50"]) == 0
+    out = capsys.readouterr().out
+    assert "door (hand_dapg, horizon 50): success 0.00" in out and "s/episode" in out
+
+
+def test_experts_import_needs_trust_for_unknown_files(tmp_path, experts_dir, capsys):
+    copy = tmp_path / "policy.pickle"
+    copy.write_bytes((experts_dir / "hand_dapg/hammer-v0.pickle").read_bytes() + b"\n")
+    assert main(["experts", "import", str(copy), "--task", "hammer"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("dexvil: error: ") and "pass --trust" in err and err.count("\n") == 1
+    assert main(["experts", "import", str(copy), "--task", "hammer", "--trust", "--variant", "mine"]) == 0
+    assert "as the mine hammer expert" in capsys.readouterr().out
+
+
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
+    assert main(["experts", "fetch", "--task", "door"]) == 0
+    assert main(["experts", "fetch", "--task", "door", "--source", str(tmp_path)]) == 0, "cached: source unused"
+    capsys.readouterr()
+    assert main(["experts", "fetch", "--task", "door", "--source", str(tmp_path), "--force"]) == 2
+    err = capsys.readouterr().err
+    assert "Could not read" in err and "DEXVIL_EXPERTS_URL" in err
+    with pytest.raises(SystemExit):
+        main(["experts", "eval", "--task", "drawer"])
+    assert "invalid choice: 'drawer'" in capsys.readouterr().err
+
+
+def test_demo_writes_video_and_summary(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--episodes", "2", "--workers", "1", "--size", "32", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["episodes"] == 2 and summary["success_rate"] == 1.0 and summary["video_episode_success"]
+    frames = imageio.mimread(summary["video"], memtest=False)
+    assert len(frames) == 200 and frames[0].shape == (32, 32, 3)
+
+
+def test_python_dash_m_and_help():
+    result = subprocess.run([sys.executable, "-m", "dexvil", "experts", "eval", "--help"], capture_output=True, text=True)
+    assert result.returncode == 0 and "--workers" in result.stdout and "seed+i" in result.stdout

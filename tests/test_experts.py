@@ -1,0 +1,176 @@
+"""The expert reader, store and policy, on the real published files."""
+
+import pickle
+import shutil
+
+import numpy as np
+import pytest
+
+from dexvil.evaluate import summarize
+from dexvil.experts import (
+    MANIFEST,
+    ChecksumError,
+    ExpertPolicy,
+    UnsafePickleError,
+    expert_path,
+    fetch_expert,
+    import_expert,
+    load_expert,
+    read_mjrl_policy,
+)
+from dexvil.rollout import EnvConfig, run_episodes
+from dexvil.tasks import TASKS
+
+
+@pytest.mark.parametrize("entry", MANIFEST, ids=lambda e: e.relpath)
+def test_reader_reads_every_published_file(entry, experts_dir):
+    weights = read_mjrl_policy((experts_dir / entry.relpath).read_bytes())
+    spec = TASKS[entry.task]
+    assert weights["W0"].shape[1] == spec.state_dim and weights["W2"].shape[0] == spec.action_dim
+    assert all(weights[k].dtype == np.float32 for k in ("W0", "b0", "W1", "b1", "W2", "b2", "log_std"))
+    assert np.isfinite(weights["W1"]).all()
+
+
+@pytest.mark.parametrize("task", list(TASKS))
+def test_both_mjrl_formats_agree_where_weights_are_identical(task, experts_dir):
+    """hand_vil's *.pickle (MuNet, torch 0.3) holds DAPG's weights (FCNetwork)."""
+    dapg = read_mjrl_policy((experts_dir / f"hand_dapg/{task}-v0.pickle").read_bytes())
+    vil = read_mjrl_policy((experts_dir / f"hand_vil/{task}.pickle").read_bytes())
+    assert dapg.keys() == vil.keys()
+    for name in dapg:
+        assert np.array_equal(dapg[name], vil[name]), name
+
+
+def test_expert_action_is_the_documented_formula(experts_dir):
+    weights = read_mjrl_policy((experts_dir / "hand_dapg/door-v0.pickle").read_bytes())
+    expert = ExpertPolicy.from_mjrl_weights(weights, {})
+    state = np.random.default_rng(0).normal(size=(4, 39)).astype(np.float32)
+    x = (state - weights["in_shift"]) / (weights["in_scale"] + 1e-8)
+    h = np.tanh(np.tanh(x @ weights["W0"].T + weights["b0"]) @ weights["W1"].T + weights["b1"])
+    expected = (h @ weights["W2"].T + weights["b2"]) * weights["out_scale"] + weights["out_shift"]
+    np.testing.assert_allclose(expert.act(state), expected, rtol=1e-6, atol=1e-6)
+    np.testing.assert_array_equal(expert.act({"state": state[0]}), expert.act(state[0]))
+    with pytest.raises(ValueError, match="39-dim states"):
+        expert.act(state[:, :10])
+
+
+# ---------------------------------------------------------------- malicious input
+def _marker_pickles(marker):
+    """Pickles that would create `marker` (or worse) if anything in them ran."""
+    cmd = f"touch {marker}".encode()
+    return {
+        "os.system": b"cposix\nsystem\n(S'" + cmd + b"'\ntR.",
+        "builtins.eval": b"cbuiltins\neval\n(S'open(\"" + str(marker).encode() + b"\", \"w\")'\ntR.",
+        "getattr on a real object": b"cbuiltins\ngetattr\n(cnumpy\nndarray\nS'tofile'\ntR.",
+        "getattr to a dunder": b"cbuiltins\ngetattr\n(cmjrl.x\nY\nS'__class__'\ntR.",
+        "unknown module": b"csubprocess\nPopen\n((S'touch'\nS'" + str(marker).encode() + b"'\nltR.",
+        "inside an mjrl object": b"cmjrl.policies.gaussian_mlp\nMLP\n)\x81}(S'model'\ncposix\nsystem\n(S'"
+        + cmd + b"'\ntRub.",
+        "object array": b"\x80\x02cnumpy\ndtype\nX\x02\x00\x00\x00O8\x89\x88\x87R.",
+        "persistent id": b"\x80\x02X\x01\x00\x00\x00aQ.",
+    }
+
+
+def test_malicious_pickles_are_refused_without_running(tmp_path):
+    marker = tmp_path / "pwned"
+    for name, payload in _marker_pickles(marker).items():
+        with pytest.raises(UnsafePickleError):
+            read_mjrl_policy(payload)
+        assert not marker.exists(), f"{name} ran code"
+
+
+def test_real_exploit_built_by_pickle_is_refused(tmp_path):
+    marker = tmp_path / "pwned"
+
+    class Exploit:
+        def __reduce__(self):
+            return (shutil.copy, (__file__, str(marker)))
+
+    with pytest.raises(UnsafePickleError, match="Refused shutil.copy"):
+        read_mjrl_policy(pickle.dumps(Exploit()))
+    assert not marker.exists()
+
+
+def test_truncated_file_is_a_clear_error(experts_dir):
+    data = (experts_dir / "hand_dapg/door-v0.pickle").read_bytes()
+    with pytest.raises(UnsafePickleError, match="Not a readable policy pickle"):
+        read_mjrl_policy(data[: len(data) // 2])
+
+
+# ------------------------------------------------------------------------ store
+def test_fetch_converts_once_and_uses_the_cache(tmp_path, experts_dir):
+    mirror = tmp_path / "mirror"
+    shutil.copytree(experts_dir, mirror)
+    cache = tmp_path / "cache"
+    path = fetch_expert("door", source=str(mirror), cache=cache)
+    assert path == expert_path("door", "hand_dapg", cache) and path.with_suffix(".json").is_file()
+    shutil.rmtree(mirror)  # a valid cached copy needs no source any more
+    assert fetch_expert("door", source=str(mirror), cache=cache) == path
+    policy = ExpertPolicy.load(path)
+    assert policy.metadata["source_sha256"] == MANIFEST[0].sha256 and policy.hidden_sizes == (32, 32)
+
+
+def test_fetch_through_a_file_url(tmp_path, experts_dir):
+    path = fetch_expert("pen", source=experts_dir.as_uri(), cache=tmp_path)
+    assert ExpertPolicy.load(path).hidden_sizes == (64, 64)
+
+
+def test_tampered_file_is_refused_naming_both_hashes(tmp_path, experts_dir):
+    mirror = tmp_path / "mirror"
+    shutil.copytree(experts_dir, mirror)
+    target = mirror / "hand_dapg/door-v0.pickle"
+    target.chmod(0o644)
+    data = bytearray(target.read_bytes())
+    data[-20] ^= 0xFF
+    target.write_bytes(bytes(data))
+    expected = MANIFEST[0].sha256
+    with pytest.raises(ChecksumError, match=f"hand_dapg/door-v0.pickle from .* has sha256 [0-9a-f]{{64}}, expected {expected}"):
+        fetch_expert("door", source=str(mirror), cache=tmp_path / "cache")
+    assert not expert_path("door", "hand_dapg", tmp_path / "cache").exists()
+
+
+def test_modified_cache_is_fetched_again(tmp_path, experts_dir):
+    path = fetch_expert("hammer", source=str(experts_dir), cache=tmp_path)
+    path.write_bytes(path.read_bytes()[:-8] + b"\x00" * 8)
+    with pytest.raises(ChecksumError, match="converted expert was modified"):
+        ExpertPolicy.load(path)
+    fetch_expert("hammer", source=str(experts_dir), cache=tmp_path)
+    assert ExpertPolicy.load(path).action_dim == 26
+
+
+def test_import_known_unknown_and_mismatched_files(tmp_path, experts_dir):
+    known = experts_dir / "hand_vil/pen.pickle_cp"
+    path = import_expert(known, "pen", cache=tmp_path)
+    assert path == expert_path("pen", "hand_vil_cp", tmp_path)
+
+    unknown = tmp_path / "retrained.pickle"
+    data = bytearray((experts_dir / "hand_dapg/door-v0.pickle").read_bytes())
+    unknown.write_bytes(bytes(data))
+    with pytest.raises(ChecksumError, match="hand_vil_cp door expert has"):
+        import_expert(unknown, "door", variant="hand_vil_cp", cache=tmp_path)
+    # Same weights, different bytes (a re-saved copy): unknown to the manifest.
+    unknown.write_bytes(bytes(data) + b"\n")
+    with pytest.raises(ChecksumError, match="pass --trust"):
+        import_expert(unknown, "door", cache=tmp_path)
+    path = import_expert(unknown, "door", trust=True, cache=tmp_path)
+    assert path == expert_path("door", "custom", tmp_path)
+    assert load_expert("door", "custom", cache=tmp_path).state_dim == 39
+    with pytest.raises(ValueError, match="it is not a relocate expert"):
+        import_expert(experts_dir / "hand_dapg/pen-v0.pickle", "relocate", trust=True, cache=tmp_path)
+
+
+def test_unknown_variant_is_a_clear_error():
+    with pytest.raises(ValueError, match="Unknown expert variant 'best'.*hand_dapg, hand_vil, hand_vil_cp"):
+        fetch_expert("door", "best")
+
+
+# ------------------------------------------------------------- expert success
+MEASURED = {"door": 1.00, "hammer": 1.00, "pen": 0.78, "relocate": 1.00}  # shared/experts/README.md
+
+
+@pytest.mark.parametrize("task", list(MEASURED))
+def test_experts_reproduce_the_measured_success(task):
+    """hand_dapg on seeds 0-49 at the DAPG horizon, as measured in shared/experts/README.md."""
+    results = run_episodes(EnvConfig(task=task, camera=None), load_expert(task), range(50), workers=2, progress=False)
+    assert [r.seed for r in results] == list(range(50))
+    assert summarize(results).success_rate == pytest.approx(MEASURED[task])
