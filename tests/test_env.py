@@ -131,12 +131,19 @@ def test_sim_state_round_trip_reproduces_frames(task):
     rng = np.random.default_rng(0)
     for _ in range(10):
         obs, _, _, _, info = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
-    saved, frame, state = env.get_sim_state(), obs["rgb"][-1], info["state"]
+    saved, frame, proprio, touch = env.get_sim_state(), obs["rgb"][-1], obs["proprio"], obs["touch"]
     assert saved.shape == (env.sim_state_size,)
     env.reset(seed=99)  # another episode moves the randomised objects
     env.set_sim_state(saved)
     assert np.array_equal(env.render_frame(), frame)
-    assert np.allclose(env.compact_state(), state)
+    restored = env._observation()
+    assert np.array_equal(restored["proprio"], proprio) and np.array_equal(restored["touch"], touch)
+    # ...and the simulation continues bit for bit from a restored state.
+    actions = rng.uniform(-1, 1, (3, env.action_space.shape[0])).astype(np.float32)
+    first = [env.step(a)[4]["state"] for a in actions]
+    env.set_sim_state(saved)
+    again = [env.step(a)[4]["state"] for a in actions]
+    assert np.array_equal(np.stack(first), np.stack(again))
     with pytest.raises(ValueError, match="sim state has"):
         env.set_sim_state(saved[:-1])
 

@@ -165,12 +165,20 @@ def test_unknown_variant_is_a_clear_error():
 
 
 # ------------------------------------------------------------- expert success
-MEASURED = {"door": 1.00, "hammer": 1.00, "pen": 0.78, "relocate": 1.00}  # shared/experts/README.md
+# shared/experts/README.md, seeds 0-49 at the DAPG horizon. hand_vil_cp's door policy is sensitive
+# to the env's observation convention (the state before mj_step's last substep), so it guards it.
+MEASURED = {
+    ("door", "hand_dapg"): 1.00,
+    ("hammer", "hand_dapg"): 1.00,
+    ("pen", "hand_dapg"): 0.78,
+    ("relocate", "hand_dapg"): 1.00,
+    ("door", "hand_vil_cp"): 0.86,
+}
 
 
-@pytest.mark.parametrize("task", list(MEASURED))
-def test_experts_reproduce_the_measured_success(task):
-    """hand_dapg on seeds 0-49 at the DAPG horizon, as measured in shared/experts/README.md."""
-    results = run_episodes(EnvConfig(task=task, camera=None), load_expert(task), range(50), workers=2, progress=False)
+@pytest.mark.parametrize(("task", "variant"), list(MEASURED))
+def test_experts_reproduce_the_measured_success(task, variant):
+    expert = load_expert(task, variant)
+    results = run_episodes(EnvConfig(task=task, camera=None), expert, range(50), workers=2, progress=False)
     assert [r.seed for r in results] == list(range(50))
-    assert summarize(results).success_rate == pytest.approx(MEASURED[task])
+    assert summarize(results).success_rate == pytest.approx(MEASURED[task, variant])

@@ -28,6 +28,15 @@ with contextlib.redirect_stderr(io.StringIO()):
 gymnasium.register_envs(gymnasium_robotics)
 
 TOUCH_MODES = ("binary", "raw", "off")
+# What of MuJoCo's state a sim state stores: enough to re-create every observation exactly.
+SIM_STATE = (
+    mujoco.mjtState.mjSTATE_TIME
+    | mujoco.mjtState.mjSTATE_QPOS
+    | mujoco.mjtState.mjSTATE_QVEL
+    | mujoco.mjtState.mjSTATE_ACT
+    | mujoco.mjtState.mjSTATE_WARMSTART
+    | mujoco.mjtState.mjSTATE_CTRL
+)
 MIN_SIZE = 16
 
 
@@ -95,6 +104,7 @@ class VisualHandEnv(gymnasium.Env):
         self._palm_site = self.model.site(PALM_SITE).id
         self._touch_index = np.asarray(spec.touch_sensors)
         _check_touch_sensors(self.model, spec)
+        self._physics_size = mujoco.mj_stateSize(self.model, SIM_STATE)
         self._field_arrays = [
             _model_field(self.model, field.kind, field.name, field.attribute) for field in spec.randomised
         ]
@@ -138,14 +148,13 @@ class VisualHandEnv(gymnasium.Env):
     def step(
         self, action: np.ndarray
     ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        _, reward, _, _, sim_info = self._sim.step(action)
-        # mj_step leaves positions (xpos), sensors and contacts computed for the state
-        # *before* its last integration; recompute them for the current state, so that
-        # frames, touch, proprio and the expert's state all describe it, and a stored
-        # sim state reproduces them exactly. Dynamics are unchanged (mj_forward does not
-        # touch the solver's warm start).
+        state, reward, _, _, sim_info = self._sim.step(action)
+        # mj_step leaves positions, contacts and sensors computed for the state before
+        # its last substep. The expert's state keeps that convention (mj_envs had it too,
+        # and the experts were trained on it); the student's frames, touch and palm
+        # position are recomputed for the current state, so that a stored sim state
+        # re-renders them exactly. mj_forward does not change the dynamics.
         mujoco.mj_forward(self.model, self.data)
-        state = self._sim._get_obs()
         goal_achieved = bool(sim_info["success"])
         self._steps += 1
         self._goal_steps += goal_achieved
@@ -170,12 +179,18 @@ class VisualHandEnv(gymnasium.Env):
     # ------------------------------------------------------------ sim state
     @property
     def sim_state_size(self) -> int:
-        return self.model.nq + self.model.nv + sum(field.size for field in self.task.randomised)
+        return self._physics_size + sum(field.size for field in self.task.randomised)
 
     def get_sim_state(self) -> np.ndarray:
-        """qpos, qvel and the randomised model fields, flat (float64)."""
-        parts = [self.data.qpos, self.data.qvel, *self._field_arrays]
-        return np.concatenate([np.asarray(part, np.float64).ravel() for part in parts])
+        """The full simulator state, flat (float64).
+
+        MuJoCo's time, qpos, qvel, act, solver warm start and ctrl (mj_getState's
+        order), then the model fields the task randomises. Restoring it reproduces
+        frames, touch and proprioception exactly, and continues bit for bit.
+        """
+        physics = np.empty(self._physics_size)
+        mujoco.mj_getState(self.model, self.data, physics, SIM_STATE)
+        return np.concatenate([physics, *(np.asarray(array, np.float64).ravel() for array in self._field_arrays)])
 
     def set_sim_state(self, sim_state: np.ndarray) -> None:
         """Restore a state from `get_sim_state` (then `render_frame` shows it)."""
@@ -184,16 +199,12 @@ class VisualHandEnv(gymnasium.Env):
             raise ValueError(
                 f"A {self.task.name} sim state has {self.sim_state_size} values, got shape {sim_state.shape}."
             )
-        nq, nv = self.model.nq, self.model.nv
-        offset = nq + nv
+        offset = self._physics_size
         for field, array in zip(self.task.randomised, self._field_arrays):
             array[:] = sim_state[offset : offset + field.size]
             offset += field.size
-        self._sim.set_state(sim_state[:nq], sim_state[nq : nq + nv])
-
-    def compact_state(self) -> np.ndarray:
-        """The expert's observation of the current sim state."""
-        return self._sim._get_obs()
+        mujoco.mj_setState(self.model, self.data, sim_state[: self._physics_size], SIM_STATE)
+        mujoco.mj_forward(self.model, self.data)
 
     def render_frame(self) -> np.ndarray:
         """Render the current sim state from the env's camera (a new array)."""
