@@ -182,3 +182,21 @@ def test_experts_reproduce_the_measured_success(task, variant):
     results = run_episodes(EnvConfig(task=task, camera=None), expert, range(50), workers=2, progress=False)
     assert [r.seed for r in results] == list(range(50))
     assert summarize(results).success_rate == pytest.approx(MEASURED[task, variant])
+
+
+FULL_TABLE = {  # (task, horizon): (hand_dapg, hand_vil_cp), shared/experts/README.md
+    ("door", 200): (1.00, 0.86),
+    ("hammer", 200): (1.00, 1.00),
+    ("pen", 100): (0.78, 0.86),
+    ("pen", 200): (0.80, 0.88),
+    ("relocate", 200): (1.00, 0.96),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("task", "horizon"), list(FULL_TABLE))
+def test_full_measured_table(task, horizon):
+    config = EnvConfig(task=task, camera=None, horizon=horizon)
+    for variant, expected in zip(("hand_dapg", "hand_vil_cp"), FULL_TABLE[task, horizon]):
+        results = run_episodes(config, load_expert(task, variant), range(50), workers=2, progress=False)
+        assert summarize(results).success_rate == pytest.approx(expected), variant

@@ -24,7 +24,16 @@ _LAZY = {
     "load_expert": "dexvil.experts",
 }
 
-__all__ = ["__version__", *_LAZY]
+__all__ = [
+    "TASKS",
+    "ExpertPolicy",
+    "TaskSpec",
+    "VisualHandEnv",
+    "__version__",
+    "get_task",
+    "load_expert",
+    "make_env",
+]
 
 if TYPE_CHECKING:
     from dexvil.env import VisualHandEnv, make_env

@@ -40,38 +40,25 @@ SIM_STATE = (
 MIN_SIZE = 16
 
 
-def make_env(
-    task: str,
-    camera: str | None = "vil_camera",
-    size: int = 128,
-    frames: int = 3,
-    touch: str = "binary",
-    proprio: bool = True,
-    quality: str = "fast",
-    horizon: int | None = None,
-    render_mode: str | None = None,
-) -> VisualHandEnv:
+def make_env(task: str, **options: Any) -> VisualHandEnv:
     """Make the visual env of `task` (door, hammer, pen or relocate).
 
-    `camera=None` renders nothing (a state-only env, for experts); `touch` is
-    "binary" (contact on/off), "raw" (sensor values) or "off"; `horizon`
-    defaults to the task's.
+    Options (see `VisualHandEnv`): camera="vil_camera" (None renders nothing: a
+    state-only env, for experts), size=128, frames=3, touch="binary" ("raw",
+    "off"), proprio=True, quality="fast" ("paper"), horizon=None (the task's),
+    render_mode=None ("rgb_array").
     """
-    return VisualHandEnv(
-        task,
-        camera=camera,
-        size=size,
-        frames=frames,
-        touch=touch,
-        proprio=proprio,
-        quality=quality,
-        horizon=horizon,
-        render_mode=render_mode,
-    )
+    return VisualHandEnv(task, **options)
 
 
 class VisualHandEnv(gymnasium.Env):
-    """A gymnasium env with a `Dict` observation: `rgb`, `proprio`, `touch`."""
+    """A gymnasium env with a `Dict` observation: `rgb`, `proprio`, `touch`.
+
+    `rgb` holds the last `frames` renders of `camera` (size × size, oldest
+    first; the first frame repeated at reset), `proprio` the robot's joint
+    positions and velocities and the palm position, `touch` the 21 touch
+    sensors as contact on/off ("binary") or raw values ("raw").
+    """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
 

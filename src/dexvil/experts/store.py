@@ -15,7 +15,7 @@ import urllib.request
 from pathlib import Path
 
 from dexvil.errors import DexvilError
-from dexvil.experts.manifest import MANIFEST, DEFAULT_VARIANT, ExpertFile, entries_with_sha256, manifest_entry
+from dexvil.experts.manifest import DEFAULT_VARIANT, MANIFEST, ExpertFile, entries_with_sha256, manifest_entry
 from dexvil.experts.pickle_reader import read_mjrl_policy
 from dexvil.experts.policy import ChecksumError, ExpertPolicy, sha256_bytes
 from dexvil.tasks import get_task

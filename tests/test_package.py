@@ -1,0 +1,19 @@
+"""The package's public surface and its import-time behaviour."""
+
+import subprocess
+import sys
+
+import dexvil
+
+
+def test_public_names_resolve():
+    for name in dexvil.__all__:
+        assert getattr(dexvil, name) is not None
+
+
+def test_import_is_light_and_picks_egl_without_display():
+    """`import dexvil` sets MUJOCO_GL (when unset, headless) and does not load MuJoCo or torch yet."""
+    code = "import os, sys, dexvil; print(os.environ['MUJOCO_GL'], 'mujoco' in sys.modules, 'torch' in sys.modules)"
+    env = {"PATH": "/usr/bin:/bin"}
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    assert result.stdout.split() == ["egl", "False", "False"]
