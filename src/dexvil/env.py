@@ -193,11 +193,13 @@ class VisualHandEnv(gymnasium.Env):
         mujoco.mj_setState(self.model, self.data, sim_state[: self._physics_size], SIM_STATE)
         mujoco.mj_forward(self.model, self.data)
 
-    def render_frame(self) -> np.ndarray:
-        """Render the current sim state from the env's camera (a new array)."""
+    def render_frame(self, camera: str | None = None) -> np.ndarray:
+        """Render the current sim state from `camera` (default: the env's), as a new array."""
         if self._renderer is None:
             raise ValueError("This env has no camera (camera=None): it renders nothing.")
-        self._renderer.update_scene(self.data, camera=self.camera)
+        camera = camera or self.camera
+        check_camera(self.task, camera)
+        self._renderer.update_scene(self.data, camera=camera)
         return self._renderer.render()
 
     # -------------------------------------------------------------- helpers
@@ -235,6 +237,14 @@ def _model_field(model: mujoco.MjModel, kind: str, name: str, attribute: str) ->
     return getattr(model, f"{kind}_{attribute}")[index]
 
 
+def check_camera(spec: TaskSpec, camera: str) -> None:
+    """A clear error, listing the valid ones, for a camera the task does not have."""
+    if camera not in spec.cameras:
+        raise ValueError(
+            f"Unknown camera {camera!r} for task {spec.name!r}: choose one of {', '.join(spec.cameras)}."
+        )
+
+
 def _check_arguments(
     spec: TaskSpec,
     camera: str | None,
@@ -245,10 +255,8 @@ def _check_arguments(
     horizon: int | None,
     render_mode: str | None,
 ) -> None:
-    if camera is not None and camera not in spec.cameras:
-        raise ValueError(
-            f"Unknown camera {camera!r} for task {spec.name!r}: choose one of {', '.join(spec.cameras)}."
-        )
+    if camera is not None:
+        check_camera(spec, camera)
     if size < MIN_SIZE:
         raise ValueError(f"Image size must be at least {MIN_SIZE} pixels, got {size}.")
     if frames < 1:

@@ -1,16 +1,14 @@
 """Roll out any policy in `VisualHandEnv`s, in parallel worker processes.
 
-Each worker builds its env (and GL context) once, inside the worker: GL
-contexts do not survive `fork`, so workers are started with `spawn`.
-Episode i of a call runs with `seeds[i]` whichever worker takes it.
+Workers (see `dexvil.workers`) build their env once; episode i of a call runs
+with `seeds[i]` whichever worker takes it, so results do not depend on the
+number of workers.
 """
 
 from __future__ import annotations
 
-import multiprocessing
 import time
 from collections.abc import Callable, Iterable, Mapping
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
@@ -18,6 +16,7 @@ import numpy as np
 from tqdm import tqdm
 
 from dexvil.env import VisualHandEnv, make_env
+from dexvil.workers import run_jobs
 
 
 class Policy(Protocol):
@@ -102,48 +101,19 @@ def run_episodes(
 ) -> list[EpisodeResult]:
     """Run one episode per seed with `workers` processes; results in seed order."""
     seeds = list(seeds)
-    if workers < 1:
-        raise ValueError(f"workers must be at least 1, got {workers}.")
-    bar = tqdm(total=len(seeds), desc=description, unit="ep", disable=not progress, dynamic_ncols=True)
-    results: list[EpisodeResult] = []
-
-    def record(result: EpisodeResult) -> None:
-        results.append(result)
-        bar.update(1)
-        bar.set_postfix(success=f"{np.mean([r.success for r in results]):.2f}")
-
-    try:
-        if workers == 1 or len(seeds) <= 1:
-            env = env_config.make()
-            try:
-                for seed in seeds:
-                    record(run_episode(env, policy, seed))
-            finally:
-                env.close()
-        else:
-            context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(
-                max_workers=min(workers, len(seeds)),
-                mp_context=context,
-                initializer=_init_worker,
-                initargs=(env_config, policy),
-            ) as pool:
-                for future in as_completed([pool.submit(_worker_episode, seed) for seed in seeds]):
-                    record(future.result())
-    finally:
-        bar.close()
-    position = {seed: i for i, seed in enumerate(seeds)}
-    return sorted(results, key=lambda r: position[r.seed])
+    results: dict[int, EpisodeResult] = {}
+    with tqdm(total=len(seeds), desc=description, unit="ep", disable=not progress, dynamic_ncols=True) as bar:
+        for seed, result in run_jobs(
+            run_episode, env_config.make, policy, seeds, workers=workers, on_retry=_report_retry(bar)
+        ):
+            results[seed] = result
+            bar.update(1)
+            bar.set_postfix(success=f"{np.mean([r.success for r in results.values()]):.2f}")
+    return [results[seed] for seed in seeds]
 
 
-# Process-local state of a pool worker: its env and policy, built once by _init_worker.
-_worker: dict[str, Any] = {}
+def _report_retry(bar: tqdm) -> Callable[[int, str], None]:
+    def report(seed: int, reason: str) -> None:
+        bar.write(f"episode with seed {seed} failed ({reason}); retrying it once")
 
-
-def _init_worker(env_config: EnvConfig, policy: Policy) -> None:
-    _worker["env"] = env_config.make()
-    _worker["policy"] = policy
-
-
-def _worker_episode(seed: int) -> EpisodeResult:
-    return run_episode(_worker["env"], _worker["policy"], seed)
+    return report

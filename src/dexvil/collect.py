@@ -1,0 +1,131 @@
+"""Expert demonstrations, collected in parallel into an HDF5 dataset, resumably.
+
+Episode i of a collection uses seed `seed + i`, whichever worker runs it; a
+finished episode is durable before the next is counted, and rerunning the same
+collection records only what is missing.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from tqdm import tqdm
+
+from dexvil.data.episode import RecordSpec, record_episode
+from dexvil.data.hdf5 import DemoWriter
+from dexvil.env import check_camera
+from dexvil.experts import DEFAULT_VARIANT, load_expert
+from dexvil.rollout import EnvConfig
+from dexvil.tasks import get_task
+from dexvil.workers import run_jobs
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    task: str
+    episodes: int
+    out: Path
+    cameras: tuple[str, ...] = ("vil_camera",)
+    size: int = 128
+    quality: str = "fast"
+    workers: int = 1
+    seed: int = 0
+    action_noise: float = 0.0
+    only_success: bool = False
+    variant: str = DEFAULT_VARIANT
+    compression: str = "gzip"
+
+    def env_config(self) -> EnvConfig:
+        # Touch is stored raw (binary = raw > 0 is derived when reading); frames are stacked when reading.
+        return EnvConfig(task=self.task, camera=self.cameras[0], size=self.size, frames=1, touch="raw",
+                         quality=self.quality)
+
+    def env_args(self) -> dict:
+        return {"task": self.task, "cameras": list(self.cameras), "size": self.size, "quality": self.quality,
+                "horizon": get_task(self.task).horizon, "touch": "raw"}
+
+    def collection_args(self) -> dict:
+        return {"seed": self.seed, "expert": self.variant, "action_noise": self.action_noise,
+                "only_success": self.only_success}
+
+
+@dataclass(frozen=True)
+class CollectReport:
+    path: Path
+    episodes: int
+    """Episodes finished in the file (kept + rejected), out of the requested number."""
+    kept: int
+    rejected: int
+    recorded_now: int
+    frames_now: int
+    seconds: float
+    source_success_rate: float | None
+    """Expert success over the episodes recorded by this run."""
+
+    @property
+    def frames_per_second(self) -> float:
+        return self.frames_now / self.seconds if self.seconds else 0.0
+
+
+def collect(config: CollectConfig, *, progress: bool = True) -> CollectReport:
+    """Collect `config.episodes` expert episodes into `config.out` (resuming an existing file)."""
+    _check(config)
+    expert = load_expert(config.task, config.variant)
+    spec = RecordSpec(actor=expert, labeller=expert, cameras=tuple(config.cameras),
+                      action_noise=config.action_noise, source="expert")
+    start = time.perf_counter()
+    recorded, frames, successes = 0, 0, 0
+    with DemoWriter(config.out, config.env_args(), compression=config.compression) as writer:
+        writer.ensure_attr("collection", config.collection_args())
+        done = writer.done_indices()
+        todo = [config.seed + i for i in range(config.episodes) if i not in done]
+        bar = tqdm(total=config.episodes, initial=config.episodes - len(todo), desc=f"collect {config.task}",
+                   unit="ep", disable=not progress, dynamic_ncols=True)
+        try:
+            for seed, episode in run_jobs(
+                record_episode, config.env_config().make, spec, todo, workers=config.workers,
+                on_retry=lambda s, why: bar.write(f"episode with seed {s} failed ({why}); retrying it once"),
+            ):
+                index = seed - config.seed
+                if config.only_success and not episode.episode_success:
+                    writer.reject(index)
+                else:
+                    writer.write(index, episode)
+                recorded += 1
+                successes += episode.episode_success
+                frames += episode.num_samples * len(config.cameras)
+                bar.update(1)
+                bar.set_postfix(frames_per_s=f"{frames / (time.perf_counter() - start):.0f}",
+                                kept=writer.num_demos)
+        except KeyboardInterrupt:
+            raise KeyboardInterrupt(
+                f"interrupted: {len(writer.done_indices())} of {config.episodes} episodes are saved in "
+                f"{config.out}; rerun the same command to resume."
+            ) from None
+        finally:
+            bar.close()
+        kept, finished = writer.num_demos, len(writer.done_indices())
+    return CollectReport(
+        path=Path(config.out),
+        episodes=finished,
+        kept=kept,
+        rejected=finished - kept,
+        recorded_now=recorded,
+        frames_now=frames,
+        seconds=time.perf_counter() - start,
+        source_success_rate=successes / recorded if recorded else None,
+    )
+
+
+def _check(config: CollectConfig) -> None:
+    spec = get_task(config.task)
+    if config.episodes < 1:
+        raise ValueError(f"Collect at least 1 episode, got {config.episodes}.")
+    if not config.cameras:
+        raise ValueError("Name at least one camera to record.")
+    for camera in config.cameras:
+        check_camera(spec, camera)
+    if config.action_noise < 0:
+        raise ValueError(f"Action noise is a standard deviation (>= 0), got {config.action_noise}.")

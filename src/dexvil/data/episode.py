@@ -1,0 +1,104 @@
+"""`Episode`: one recorded rollout as arrays, and the job that records it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dexvil.env import VisualHandEnv
+from dexvil.rollout import Policy
+
+
+@dataclass
+class Episode:
+    """Arrays of one episode; row t is what was observed before action t."""
+
+    seed: int
+    actions: np.ndarray
+    """(T, A) float32: the expert's label at every visited state."""
+    executed_actions: np.ndarray
+    """(T, A) float32: what was executed (label + noise, or another policy's action)."""
+    states: np.ndarray
+    """(T, S) float64: full sim states (`VisualHandEnv.get_sim_state`), for re-rendering."""
+    images: dict[str, np.ndarray]
+    """camera → (T, H, W, 3) uint8."""
+    proprio: np.ndarray
+    touch: np.ndarray
+    """(T, 21) float32 raw touch values (binary = raw > 0)."""
+    expert_state: np.ndarray
+    rewards: np.ndarray
+    dones: np.ndarray
+    success: np.ndarray
+    """(T,) bool: goal achieved after action t."""
+    episode_success: bool
+    goal_achieved_steps: int
+    attrs: dict = field(default_factory=dict)
+
+    @property
+    def num_samples(self) -> int:
+        return len(self.actions)
+
+
+@dataclass(frozen=True)
+class RecordSpec:
+    """What a recording worker needs: who acts, who labels, what to render."""
+
+    actor: Policy
+    labeller: Policy
+    cameras: tuple[str, ...]
+    action_noise: float = 0.0
+    source: str = "expert"
+
+
+def record_episode(env: VisualHandEnv, spec: RecordSpec, seed: int) -> Episode:
+    """Roll out `spec.actor` from `env.reset(seed=seed)`, labelling every state with `spec.labeller`.
+
+    The env's camera is `spec.cameras[0]`; other cameras are rendered from the
+    same state. Action noise (σ, in the normalised [-1, 1] action units) comes
+    from a generator seeded with `seed`, so an episode is fully determined by it.
+    """
+    rng = np.random.default_rng(seed)
+    obs, info = env.reset(seed=seed)
+    spec.actor.reset()
+    spec.labeller.reset()
+    rows: dict[str, list] = {key: [] for key in ("actions", "executed", "states", "proprio", "touch", "expert")}
+    images: dict[str, list] = {camera: [] for camera in spec.cameras}
+    rewards, dones, success = [], [], []
+    done = False
+    while not done:
+        full_obs = {**obs, "state": info["state"]}
+        label = spec.labeller.act(full_obs)
+        action = label if spec.actor is spec.labeller else spec.actor.act(full_obs)
+        if spec.action_noise:
+            action = action + spec.action_noise * rng.standard_normal(action.shape).astype(np.float32)
+        rows["actions"].append(label)
+        rows["executed"].append(action)
+        rows["states"].append(env.get_sim_state())
+        rows["proprio"].append(obs["proprio"])
+        rows["touch"].append(obs["touch"])
+        rows["expert"].append(info["state"])
+        images[spec.cameras[0]].append(obs["rgb"][-1])
+        for camera in spec.cameras[1:]:
+            images[camera].append(env.render_frame(camera))
+        obs, reward, terminated, truncated, info = env.step(action)
+        done = terminated or truncated
+        rewards.append(reward)
+        dones.append(done)
+        success.append(info["success"])
+    return Episode(
+        seed=seed,
+        actions=np.asarray(rows["actions"], np.float32),
+        executed_actions=np.asarray(rows["executed"], np.float32),
+        states=np.asarray(rows["states"], np.float64),
+        images={camera: np.asarray(frames, np.uint8) for camera, frames in images.items()},
+        proprio=np.asarray(rows["proprio"], np.float32),
+        touch=np.asarray(rows["touch"], np.float32),
+        expert_state=np.asarray(rows["expert"], np.float64),
+        rewards=np.asarray(rewards, np.float32),
+        dones=np.asarray(dones, np.uint8),
+        success=np.asarray(success, bool),
+        episode_success=bool(info["episode_success"]),
+        goal_achieved_steps=int(info["goal_achieved_steps"]),
+        attrs={"source": spec.source, "action_noise": spec.action_noise},
+    )

@@ -1,0 +1,264 @@
+"""The HDF5 dataset layout (robomimic-compatible), written safely and read with clear errors.
+
+```
+/data                      attrs: env_args (JSON), format_version, rejected (JSON list of episode indices)
+/data/demo_<i>/actions, executed_actions, states, rewards, dones, success
+/data/demo_<i>/obs/<camera>_image, obs/proprio, obs/touch, obs/state
+/data/demo_<i>             attrs: seed, source, action_noise, episode_success, goal_achieved_steps,
+                           num_samples (written last: an episode without it is unfinished)
+/mask/train, /mask/valid   demo names (episode i is validation when i % 10 == 9)
+/stats/<key>_mean, _std    normalisation statistics over the train demos
+```
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from dexvil.data.episode import Episode
+from dexvil.errors import DexvilError
+
+FORMAT_VERSION = 1
+VALID_EVERY = 10
+COMPRESSIONS = ("gzip", "lzf", "none")
+STATS_KEYS = {"proprio": "obs/proprio", "action": "actions"}
+_DEMO = re.compile(r"demo_(\d+)$")
+
+
+class DatasetError(DexvilError):
+    """A dataset file is unreadable, or does not fit what was asked of it."""
+
+
+def demo_name(index: int) -> str:
+    return f"demo_{index}"
+
+
+def demo_index(name: str) -> int:
+    match = _DEMO.match(name)
+    if match is None:
+        raise DatasetError(f"{name!r} is not a demo name (demo_<i>).")
+    return int(match.group(1))
+
+
+def image_key(camera: str) -> str:
+    return f"obs/{camera}_image"
+
+
+def is_valid_episode(index: int) -> bool:
+    return index % VALID_EVERY == VALID_EVERY - 1
+
+
+def open_hdf5(path: Path, mode: str = "r") -> h5py.File:
+    """Open a dataset file; a truncated or corrupt one is a `DatasetError`, not an h5py traceback."""
+    path = Path(path)
+    if mode == "r" and not path.is_file():
+        raise FileNotFoundError(f"No dataset at {path}.")
+    try:
+        return h5py.File(path, mode)
+    except OSError as error:
+        if "lock" in str(error).lower():
+            raise DatasetError(f"{path} is open for writing elsewhere (another collect or render?): {error}.") from None
+        raise DatasetError(
+            f"{path} is not a readable HDF5 dataset ({error}): it is truncated or corrupt; "
+            "restore a copy, or delete it and collect again."
+        ) from None
+
+
+def read_env_args(file: h5py.File) -> dict[str, Any]:
+    if "data" not in file or "env_args" not in file["data"].attrs:
+        raise DatasetError(f"{file.filename} is not a dexvil dataset: it has no /data env_args.")
+    return json.loads(file["data"].attrs["env_args"])
+
+
+def completed_demos(file: h5py.File) -> list[str]:
+    """Names of the finished episodes, by episode index."""
+    if "data" not in file:
+        return []
+    names = [name for name, group in file["data"].items() if _DEMO.match(name) and "num_samples" in group.attrs]
+    return sorted(names, key=demo_index)
+
+
+def rejected_episodes(file: h5py.File) -> list[int]:
+    return json.loads(file["data"].attrs.get("rejected", "[]")) if "data" in file else []
+
+
+def split_demos(file: h5py.File, split: str) -> list[str]:
+    """Demo names of a split ("train", "valid" or "all"), from /mask (or the index rule)."""
+    demos = completed_demos(file)
+    if split == "all":
+        return demos
+    if split not in ("train", "valid"):
+        raise ValueError(f"Unknown split {split!r}: choose train, valid or all.")
+    if f"mask/{split}" in file:
+        listed = {name.decode() if isinstance(name, bytes) else name for name in file[f"mask/{split}"][()]}
+        return [name for name in demos if name in listed]
+    return [name for name in demos if is_valid_episode(demo_index(name)) == (split == "valid")]
+
+
+def compute_stats(file: h5py.File, demos: Iterable[str]) -> dict[str, np.ndarray]:
+    """Mean and std of proprioception and actions over `demos` (float32)."""
+    demos = list(demos)
+    if not demos:
+        raise DatasetError(f"{file.filename} has no episodes to compute statistics from.")
+    stats: dict[str, np.ndarray] = {}
+    for key, path in STATS_KEYS.items():
+        values = np.concatenate([file[f"data/{name}/{path}"][()] for name in demos]).astype(np.float64)
+        stats[f"{key}_mean"] = values.mean(axis=0).astype(np.float32)
+        stats[f"{key}_std"] = values.std(axis=0).astype(np.float32)
+    return stats
+
+
+def stored_stats(file: h5py.File, demos: list[str]) -> dict[str, np.ndarray] | None:
+    """The stored statistics if they were computed over exactly `demos`."""
+    if "stats" not in file or json.loads(file["stats"].attrs.get("demos", "null")) != demos:
+        return None
+    return {name: file["stats"][name][()] for name in file["stats"]}
+
+
+def write_stats(file: h5py.File, stats: dict[str, np.ndarray], demos: list[str]) -> None:
+    if "stats" in file:
+        del file["stats"]
+    group = file.create_group("stats")
+    for name, value in stats.items():
+        group.create_dataset(name, data=value)
+    group.attrs["demos"] = json.dumps(demos)
+
+
+class DemoWriter:
+    """Appends finished episodes to a dataset file, each durable before the next.
+
+    Opening an existing file checks that its env_args match (no silent mixing
+    of tasks, cameras or sizes) and drops any unfinished episode, so a rerun
+    resumes where an interrupted one stopped.
+    """
+
+    def __init__(self, path: Path, env_args: dict[str, Any], compression: str = "gzip") -> None:
+        if compression not in COMPRESSIONS:
+            raise ValueError(f"Unknown compression {compression!r}: choose one of {', '.join(COMPRESSIONS)}.")
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.env_args = dict(env_args)
+        self._compression = None if compression == "none" else compression
+        self._file = open_hdf5(self.path, "a")
+        try:
+            self._prepare()
+        except BaseException:
+            self._file.close()
+            raise
+
+    def _prepare(self) -> None:
+        data = self._file.require_group("data")
+        self.ensure_attr("env_args", self.env_args)
+        data.attrs.setdefault("format_version", FORMAT_VERSION)
+        finished = set(completed_demos(self._file))
+        for name in [n for n in data if _DEMO.match(n) and n not in finished]:
+            del data[name]  # an episode interrupted mid-write: it is recorded again
+        self._sync()
+
+    def ensure_attr(self, name: str, value: dict[str, Any]) -> None:
+        """Store `value` as /data attr `name`, or refuse if the file already holds another."""
+        data = self._file["data"]
+        if name not in data.attrs:
+            data.attrs[name] = json.dumps(value)
+            return
+        existing = json.loads(data.attrs[name])
+        if existing != value:
+            keys = sorted(k for k in existing.keys() | value.keys() if existing.get(k) != value.get(k))
+            details = "; ".join(f"{k}: file has {existing.get(k)!r}, asked {value.get(k)!r}" for k in keys)
+            raise DatasetError(
+                f"{self.path} holds a different collection ({details}): "
+                "use another --out file, or the same settings to resume it."
+            )
+
+    # ------------------------------------------------------------------ state
+    def done_indices(self) -> set[int]:
+        """Episode indices already finished: written, or rejected by --only-success."""
+        return {demo_index(n) for n in completed_demos(self._file)} | set(rejected_episodes(self._file))
+
+    @property
+    def num_demos(self) -> int:
+        return len(completed_demos(self._file))
+
+    # ---------------------------------------------------------------- writing
+    def write(self, index: int, episode: Episode) -> None:
+        """Write episode `index` and make it durable (flush + fsync)."""
+        try:
+            self._write(index, episode)
+            self._update_masks()
+            self._sync()
+        except OSError as error:
+            raise DatasetError(
+                f"Could not write episode {index} to {self.path} ({error}); the {self.num_demos} episodes "
+                "finished before it are intact. Free disk space, then rerun the same command to resume."
+            ) from None
+
+    def reject(self, index: int) -> None:
+        data = self._file["data"]
+        data.attrs["rejected"] = json.dumps(sorted(set(rejected_episodes(self._file)) | {index}))
+        self._sync()
+
+    def _write(self, index: int, episode: Episode) -> None:
+        group = self._file["data"].create_group(demo_name(index))
+        for name, value in (
+            ("actions", episode.actions),
+            ("executed_actions", episode.executed_actions),
+            ("states", episode.states),
+            ("rewards", episode.rewards),
+            ("dones", episode.dones),
+            ("success", episode.success),
+            ("obs/proprio", episode.proprio),
+            ("obs/touch", episode.touch),
+            ("obs/state", episode.expert_state),
+        ):
+            group.create_dataset(name, data=value)
+        for camera, frames in episode.images.items():
+            group.create_dataset(
+                image_key(camera), data=frames, chunks=(1, *frames.shape[1:]), compression=self._compression
+            )
+        for key, value in episode.attrs.items():
+            group.attrs[key] = value
+        group.attrs["seed"] = episode.seed
+        group.attrs["episode_success"] = episode.episode_success
+        group.attrs["goal_achieved_steps"] = episode.goal_achieved_steps
+        group.attrs["num_samples"] = episode.num_samples  # last: marks the episode finished
+
+    def _update_masks(self) -> None:
+        demos = completed_demos(self._file)
+        mask = self._file.require_group("mask")
+        for split in ("train", "valid"):
+            if split in mask:
+                del mask[split]
+            names = [n for n in demos if is_valid_episode(demo_index(n)) == (split == "valid")]
+            mask.create_dataset(split, data=np.array(names, dtype="S"))
+
+    def _sync(self) -> None:
+        self._file.flush()
+        os.fsync(self._file.id.get_vfd_handle())
+
+    def close(self) -> None:
+        """Store normalisation statistics over the train demos, then close."""
+        if not self._file.id.valid:
+            return
+        try:
+            train = split_demos(self._file, "train")
+            if train and stored_stats(self._file, train) is None:
+                write_stats(self._file, compute_stats(self._file, train), train)
+            self._sync()
+        except OSError:
+            pass  # disk full: the finished episodes are already durable
+        finally:
+            self._file.close()
+
+    def __enter__(self) -> DemoWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

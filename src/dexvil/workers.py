@@ -1,0 +1,203 @@
+"""Long-lived worker processes, each holding one env, running keyed jobs.
+
+A job is a module-level function `job(env, context, key) -> result`: an
+episode to roll out (key = seed) or to re-render (key = episode index). Each
+worker builds its env (and GL context) once, inside the worker: GL contexts do
+not survive `fork`, so workers start with `spawn`. A worker that dies or
+raises is reported with its key and the job retried once, in a new worker
+when the old one died; a second failure stops the run with a clear error.
+Workers ignore Ctrl-C, so the parent decides what to keep.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import signal
+import traceback
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from multiprocessing.connection import Connection, wait
+from typing import Any
+
+from dexvil.errors import DexvilError
+
+STARTUP_TIMEOUT_S = 180.0
+
+Job = Callable[[Any, Any, int], Any]
+EnvFactory = Callable[[], Any]
+
+
+class WorkerError(DexvilError):
+    """A worker could not start, or a job failed twice."""
+
+
+@dataclass
+class _Worker:
+    process: multiprocessing.Process
+    connection: Connection
+    key: int | None = None
+
+
+def run_jobs(
+    job: Job,
+    make_env: EnvFactory,
+    context: Any,
+    keys: Iterable[int],
+    *,
+    workers: int = 1,
+    on_retry: Callable[[int, str], None] | None = None,
+    startup_timeout: float = STARTUP_TIMEOUT_S,
+) -> Iterator[tuple[int, Any]]:
+    """Yield `(key, job(env, context, key))` for every key, in completion order.
+
+    `make_env` must be picklable (a frozen config's bound `make`, say). With
+    `workers=1` everything runs in this process (no isolation, no retries).
+    """
+    keys = list(keys)
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}.")
+    if workers == 1 or len(keys) <= 1:
+        yield from _run_here(job, make_env, context, keys)
+    else:
+        yield from _run_pool(job, make_env, context, keys, min(workers, len(keys)), on_retry, startup_timeout)
+
+
+def _run_here(job: Job, make_env: EnvFactory, context: Any, keys: list[int]) -> Iterator[tuple[int, Any]]:
+    env = make_env()
+    try:
+        for key in keys:
+            yield key, job(env, context, key)
+    finally:
+        env.close()
+
+
+def _run_pool(
+    job: Job,
+    make_env: EnvFactory,
+    context: Any,
+    keys: list[int],
+    size: int,
+    on_retry: Callable[[int, str], None] | None,
+    startup_timeout: float,
+) -> Iterator[tuple[int, Any]]:
+    spawn = multiprocessing.get_context("spawn")
+    pending: deque[int] = deque(keys)
+    failures: dict[int, str] = {}
+    pool: list[_Worker] = []
+
+    def start() -> _Worker:
+        parent_end, child_end = spawn.Pipe()
+        process = spawn.Process(target=_worker_main, args=(child_end, job, make_env, context), daemon=True)
+        process.start()
+        child_end.close()
+        return _Worker(process, parent_end)
+
+    def fail(worker: _Worker, reason: str) -> None:
+        key = worker.key
+        worker.key = None
+        if key is None:
+            return
+        if key in failures:
+            raise WorkerError(f"The job for key {key} failed twice: {failures[key]}; then: {reason}.")
+        failures[key] = reason
+        if on_retry is not None:
+            on_retry(key, reason)
+        pending.appendleft(key)
+
+    try:
+        pool = [start() for _ in range(size)]
+        _wait_until_ready(pool, startup_timeout)
+        while pending or any(w.key is not None for w in pool):
+            for worker in pool:
+                if worker.key is None and pending:
+                    worker.key = pending.popleft()
+                    worker.connection.send(worker.key)
+            busy = [w for w in pool if w.key is not None]
+            waitables = {w.connection: w for w in busy} | {w.process.sentinel: w for w in busy}
+            for ready in wait(list(waitables)):
+                worker = waitables[ready]
+                if worker.key is None:
+                    continue  # already handled through its other handle
+                message = _receive(worker)
+                if message is None:  # the process died
+                    code = worker.process.exitcode
+                    fail(worker, f"worker process died (exit code {code})")
+                    pool[pool.index(worker)] = replacement = start()
+                    _wait_until_ready([replacement], startup_timeout)
+                elif message[0] == "ok":
+                    key = worker.key
+                    worker.key = None
+                    yield key, message[1]
+                else:
+                    fail(worker, message[1])
+    finally:
+        _stop(pool)
+
+
+def _receive(worker: _Worker) -> tuple[str, Any] | None:
+    """The worker's message, or None when its process has died."""
+    try:
+        if worker.connection.poll():
+            return worker.connection.recv()
+    except (EOFError, OSError):
+        pass
+    worker.process.join(timeout=5.0)
+    return None
+
+
+def _wait_until_ready(pool: list[_Worker], timeout: float) -> None:
+    for worker in pool:
+        if not worker.connection.poll(timeout):
+            raise WorkerError(
+                f"A worker did not start within {timeout:.0f} s (building its env and GL context hung; "
+                "some EGL drivers hang with parallel contexts): retry with --workers 1 or MUJOCO_GL=osmesa."
+            )
+        try:
+            status, detail = worker.connection.recv()
+        except (EOFError, OSError):
+            raise WorkerError(
+                f"A worker died while starting (exit code {worker.process.exitcode}): run with --workers 1 to see why."
+            ) from None
+        if status != "ready":
+            raise WorkerError(f"A worker could not build its env: {detail}")
+
+
+def _stop(pool: list[_Worker]) -> None:
+    for worker in pool:
+        try:
+            worker.connection.send(None)
+        except (OSError, ValueError):
+            pass
+    for worker in pool:
+        worker.process.join(timeout=5)
+        if worker.process.is_alive():
+            worker.process.terminate()
+            worker.process.join(timeout=5)
+        worker.connection.close()
+
+
+def _worker_main(connection: Connection, job: Job, make_env: EnvFactory, context: Any) -> None:
+    """Build the env once, then run one job per key received; None or EOF stops."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        env = make_env()
+    except Exception as error:
+        connection.send(("failed", f"{type(error).__name__}: {error}"))
+        return
+    connection.send(("ready", None))
+    try:
+        while True:
+            try:
+                key = connection.recv()
+            except (EOFError, OSError):
+                return  # the parent is gone
+            if key is None:
+                return
+            try:
+                connection.send(("ok", job(env, context, key)))
+            except Exception as error:
+                last = traceback.extract_tb(error.__traceback__)[-1]
+                connection.send(("error", f"{type(error).__name__}: {error} (at {last.filename}:{last.lineno})"))
+    finally:
+        env.close()
