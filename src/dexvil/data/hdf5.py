@@ -262,3 +262,26 @@ class DemoWriter:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def read_episode(file: h5py.File, name: str, cameras: Iterable[str] | None = None) -> Episode:
+    """Episode `name` from an open dataset; only the images of `cameras` (default: all stored)."""
+    group = file[f"data/{name}"]
+    stored = read_env_args(file)["cameras"]
+    cameras = stored if cameras is None else list(cameras)
+    return Episode(
+        seed=int(group.attrs["seed"]),
+        actions=group["actions"][()],
+        executed_actions=group["executed_actions"][()],
+        states=group["states"][()],
+        images={camera: group[image_key(camera)][()] for camera in cameras},
+        proprio=group["obs/proprio"][()],
+        touch=group["obs/touch"][()],
+        expert_state=group["obs/state"][()],
+        rewards=group["rewards"][()],
+        dones=group["dones"][()],
+        success=group["success"][()],
+        episode_success=bool(group.attrs["episode_success"]),
+        goal_achieved_steps=int(group.attrs["goal_achieved_steps"]),
+        attrs={key: group.attrs[key] for key in ("source", "action_noise") if key in group.attrs},
+    )

@@ -1,0 +1,137 @@
+"""`DemoDataset`: training samples from a dexvil HDF5 dataset, frame stacks built from indices.
+
+All frames of a split are read once into one uint8 array (or one uint8 tensor
+on a device); a sample's stack is frames (t-2, t-1, t), clamped at its
+episode's start, gathered by index, never stored three times.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from dexvil.data.hdf5 import (
+    DatasetError,
+    compute_stats,
+    image_key,
+    open_hdf5,
+    read_env_args,
+    split_demos,
+    stored_stats,
+    write_stats,
+)
+
+TOUCH_MODES = ("binary", "raw", "off")
+
+
+def frame_stack_indices(episode_lengths: list[int], frames: int) -> np.ndarray:
+    """(N, frames) rows into the concatenated frames: t-frames+1 … t, clamped at each episode's start."""
+    if frames < 1:
+        raise ValueError(f"A frame stack needs at least 1 frame, got {frames}.")
+    starts = np.repeat(np.cumsum([0, *episode_lengths[:-1]]), episode_lengths)
+    rows = np.arange(len(starts))
+    offsets = np.arange(-(frames - 1), 1)
+    return np.maximum(rows[:, None] + offsets[None, :], starts[:, None])
+
+
+class DemoDataset(torch.utils.data.Dataset):
+    """Dict samples: `rgb` (frames, H, W, 3) uint8, `proprio`, `touch`, `action` (float32).
+
+    `split` is "train", "valid" or "all"; `touch` is "binary" (contact on/off,
+    as the env gives it), "raw" or "off"; `device` keeps every array there
+    (e.g. "cuda"), so `batch(indices)` gathers batches without copies from the
+    host. `stats` are the train split's proprio and action mean/std, stored in
+    the file when first computed.
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        *,
+        frames: int = 3,
+        split: str = "train",
+        camera: str | None = None,
+        touch: str = "binary",
+        device: str | torch.device | None = None,
+    ) -> None:
+        if touch not in TOUCH_MODES:
+            raise ValueError(f"Unknown touch mode {touch!r}: choose one of {', '.join(TOUCH_MODES)}.")
+        self.path = Path(path)
+        with open_hdf5(self.path) as file:
+            self.env_args = read_env_args(file)
+            cameras = self.env_args["cameras"]
+            self.camera = camera or cameras[0]
+            if self.camera not in cameras:
+                raise DatasetError(f"{self.path} has no {self.camera!r} images: it holds {', '.join(cameras)}.")
+            self.demos = split_demos(file, split)
+            if not self.demos:
+                raise DatasetError(
+                    f"{self.path} has no {split!r} episodes (episode i is validation when i % 10 == 9): "
+                    "collect more episodes or use split='all'."
+                )
+            train = split_demos(file, "train") or self.demos
+            stats = stored_stats(file, train)
+            lengths = [int(file[f"data/{name}"].attrs["num_samples"]) for name in self.demos]
+            arrays = self._read(file, lengths)
+        if stats is None:
+            with open_hdf5(self.path) as file:
+                stats = compute_stats(file, train)
+            self._store_stats(stats, train)
+        self.stats = stats
+        self.episode_lengths = lengths
+        self.touch_mode = touch
+        if touch == "binary":
+            arrays["touch"] = (arrays["touch"] > 0).astype(np.float32)
+        elif touch == "off":
+            del arrays["touch"]
+        self.device = torch.device(device) if device is not None else torch.device("cpu")
+        self._tensors = {key: torch.from_numpy(value).to(self.device) for key, value in arrays.items()}
+        self._stack = torch.from_numpy(frame_stack_indices(lengths, frames)).to(self.device)
+        self.frames = frames
+
+    def _read(self, file, lengths: list[int]) -> dict[str, np.ndarray]:
+        first = file[f"data/{self.demos[0]}"]
+        total = sum(lengths)
+        shapes = {
+            "rgb": first[image_key(self.camera)].shape[1:],
+            "proprio": first["obs/proprio"].shape[1:],
+            "touch": first["obs/touch"].shape[1:],
+            "action": first["actions"].shape[1:],
+        }
+        paths = {"rgb": image_key(self.camera), "proprio": "obs/proprio", "touch": "obs/touch", "action": "actions"}
+        arrays = {key: np.empty((total, *shape), np.uint8 if key == "rgb" else np.float32) for key, shape in shapes.items()}
+        row = 0
+        for name, length in zip(self.demos, lengths):
+            group = file[f"data/{name}"]
+            for key, path in paths.items():
+                try:
+                    group[path].read_direct(arrays[key], dest_sel=np.s_[row : row + length])
+                except (OSError, TypeError, ValueError) as error:
+                    raise DatasetError(
+                        f"{self.path}: episode {name} is unreadable ({path}: {error}); "
+                        "`dexvil dataset info` lists the broken episodes."
+                    ) from None
+            row += length
+        return arrays
+
+    def _store_stats(self, stats: dict[str, np.ndarray], demos: list[str]) -> None:
+        try:
+            with open_hdf5(self.path, "a") as file:
+                write_stats(file, stats, demos)
+        except (OSError, DatasetError):
+            pass  # a read-only file: the statistics are recomputed next time
+
+    def __len__(self) -> int:
+        return len(self._stack)
+
+    def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
+        return {key: value[0] for key, value in self.batch(torch.as_tensor([index])).items()}
+
+    def batch(self, indices: torch.Tensor) -> dict[str, torch.Tensor]:
+        """A batch gathered where the data lives: `rgb` (B, frames, H, W, 3) uint8 and (B, ·) float32s."""
+        indices = indices.to(self.device)
+        batch = {key: value[indices] for key, value in self._tensors.items() if key != "rgb"}
+        batch["rgb"] = self._tensors["rgb"][self._stack[indices]]
+        return batch
