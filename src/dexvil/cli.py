@@ -140,6 +140,56 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _collect(args: argparse.Namespace) -> int:
+    from dexvil.collect import CollectConfig, collect
+
+    config = CollectConfig(
+        task=args.task, episodes=args.episodes, out=Path(args.out), cameras=tuple(args.camera or ["vil_camera"]),
+        size=args.size, quality=args.quality, workers=args.workers, seed=args.seed, action_noise=args.action_noise,
+        only_success=args.only_success, variant=args.variant, compression=args.compression,
+    )
+    report = collect(config)
+    rate = "n/a" if report.source_success_rate is None else f"{report.source_success_rate:.2f}"
+    print(
+        f"{report.path}: {report.episodes}/{args.episodes} episodes finished, {report.kept} kept, "
+        f"{report.rejected} rejected (--only-success); this run recorded {report.recorded_now} episodes, "
+        f"{report.frames_now} frames in {report.seconds:.1f} s ({report.frames_per_second:.0f} frames/s), "
+        f"expert success {rate}; file {report.path.stat().st_size / 2**20:.1f} MiB"
+    )
+    return 0
+
+
+def _render(args: argparse.Namespace) -> int:
+    from dexvil.rerender import rerender
+
+    written = rerender(
+        Path(args.dataset), Path(args.out), tuple(args.camera), args.size, quality=args.quality,
+        workers=args.workers, compression=args.compression,
+    )
+    print(f"{args.out}: {written} episodes rendered from {', '.join(args.camera)} at {args.size}×{args.size}")
+    return 0
+
+
+def _dataset_info(args: argparse.Namespace) -> int:
+    from dexvil.data.inspect import inspect_dataset
+
+    info = inspect_dataset(Path(args.path))
+    if args.json:
+        print(json.dumps(info.as_dict()))
+        return 0
+    rate = "n/a" if info.source_success_rate is None else f"{info.source_success_rate:.2f}"
+    print(f"{info.path} ({info.file_bytes / 2**20:.1f} MiB)")
+    print(f"  task {info.task}, cameras {', '.join(info.cameras)}, {info.size}×{info.size} px, quality {info.quality}")
+    print(f"  episodes {info.episodes} (train {info.train_episodes}, valid {info.valid_episodes}), "
+          f"rejected {info.rejected_episodes}, frames {info.frames} per camera, source success {rate}")
+    for camera, stored in info.bytes_per_frame.items():
+        print(f"  {camera}: {stored:.0f} bytes per frame on disk ({info.raw_bytes_per_frame} raw, "
+              f"{info.raw_bytes_per_frame / stored if stored else 0:.1f}× smaller)")
+    for name, problem in info.broken.items():
+        print(f"  broken: {name}: {problem}")
+    return 1 if info.broken else 0
+
+
 # --------------------------------------------------------------------- parser
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -187,6 +237,33 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     evaluate.set_defaults(run=_experts_eval)
 
+    collect = commands.add_parser("collect", help="expert demonstrations into an HDF5 dataset (parallel, resumable)")
+    collect.add_argument("--task", required=True, choices=list(TASKS), help="task to collect")
+    collect.add_argument("--episodes", type=int, required=True, help="episodes to roll out; episode i uses seed+i")
+    collect.add_argument("--out", required=True, help="HDF5 file to write (an existing one is resumed)")
+    _camera_argument(collect, "camera to record (repeatable; default: vil_camera)")
+    _image_arguments(collect)
+    collect.add_argument("--seed", type=int, default=0, help="seed of episode 0 (default: 0)")
+    collect.add_argument("--action-noise", type=float, default=0.0,
+                         help="std of Gaussian noise added to executed actions, in [-1, 1] units (labels stay clean)")
+    collect.add_argument("--only-success", action="store_true", help="keep only episodes the expert solved")
+    _variant_argument(collect)
+    collect.set_defaults(run=_collect)
+
+    render = commands.add_parser("render", help="re-render a dataset's sim states from other cameras or sizes")
+    render.add_argument("--dataset", required=True, help="HDF5 dataset to read")
+    render.add_argument("--out", required=True, help="HDF5 file to write (an existing one is resumed)")
+    _camera_argument(render, "camera to render (repeatable)", required=True)
+    _image_arguments(render)
+    render.set_defaults(run=_render)
+
+    dataset = commands.add_parser("dataset", help="inspect datasets")
+    dataset_commands = dataset.add_subparsers(title="dataset commands", metavar="COMMAND")
+    info = dataset_commands.add_parser("info", help="episodes, frames, success, cameras, bytes per frame, broken episodes")
+    info.add_argument("path", help="HDF5 dataset")
+    info.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    info.set_defaults(run=_dataset_info)
+
     demo = commands.add_parser("demo", help="end to end on a small default: expert, evaluation, video")
     demo.add_argument("--task", default="door", choices=list(TASKS), help="task (default: door)")
     demo.add_argument("--episodes", type=int, default=10, help="evaluation episodes (default: 10)")
@@ -198,6 +275,19 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="demo", help="output folder (default: demo/)")
     demo.set_defaults(run=_demo)
     return parser
+
+
+def _camera_argument(parser: argparse.ArgumentParser, text: str, required: bool = False) -> None:
+    parser.add_argument("--camera", action="append", required=required, help=text)
+
+
+def _image_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--size", type=int, default=128, help="image size in pixels (default: 128, the paper's)")
+    parser.add_argument("--quality", default="fast", choices=("fast", "paper"),
+                        help="fast: no shadows, reflections or multisampling (default, ~11× faster); paper: MuJoCo's defaults")
+    parser.add_argument("--workers", type=int, default=1, help="parallel worker processes, one env each (default: 1)")
+    parser.add_argument("--compression", default="gzip", choices=("gzip", "lzf", "none"),
+                        help="frame compression in the HDF5 file (default: gzip)")
 
 
 def _variant_argument(parser: argparse.ArgumentParser) -> None:

@@ -7,6 +7,7 @@ MuJoCo reads `MUJOCO_GL` once, when `mujoco` is first imported, so
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import MutableMapping
 from typing import TYPE_CHECKING
 
@@ -21,7 +22,8 @@ QUALITIES = ("fast", "paper")
 _INSTALL_HINT = {
     "egl": "install EGL (Debian/Ubuntu: apt-get install libegl1) or set MUJOCO_GL=osmesa",
     "osmesa": "install OSMesa (Debian/Ubuntu: apt-get install libosmesa6) or set MUJOCO_GL=egl",
-    "glfw": "run under a display (or Xvfb) or set MUJOCO_GL=egl for headless rendering",
+    "glfw": "run under a display (or Xvfb), or set MUJOCO_GL=egl before MuJoCo is first imported "
+    "(import dexvil before mujoco) for headless rendering",
 }
 
 
@@ -32,11 +34,14 @@ class GLBackendError(DexvilError, RuntimeError):
 def choose_gl_backend(environ: MutableMapping[str, str] = os.environ) -> str:
     """Keep a user's `MUJOCO_GL`; otherwise pick `egl` when there is no display.
 
-    Returns the backend in force. Has no effect once `mujoco` is imported.
+    Returns the backend in force. Once `mujoco` is imported its choice is made
+    (glfw when MUJOCO_GL was unset), so it is left alone.
     """
     backend = environ.get("MUJOCO_GL", "").strip().lower()
     if backend:
         return backend
+    if "mujoco" in sys.modules:
+        return "glfw"
     has_display = bool(environ.get("DISPLAY") or environ.get("WAYLAND_DISPLAY"))
     backend = "glfw" if has_display else "egl"
     environ["MUJOCO_GL"] = backend
@@ -58,7 +63,7 @@ def create_renderer(model: mujoco.MjModel, size: int, quality: str = "fast") -> 
         model.vis.quality.offsamples = 0
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, size)
     model.vis.global_.offheight = max(model.vis.global_.offheight, size)
-    backend = os.environ.get("MUJOCO_GL", "")
+    backend = os.environ.get("MUJOCO_GL", "").strip().lower() or "glfw"
     try:
         renderer = mujoco.Renderer(model, height=size, width=size)
     except Exception as error:  # each backend fails in its own way (ImportError, OSError, FatalError...)

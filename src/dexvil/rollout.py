@@ -16,7 +16,7 @@ import numpy as np
 from tqdm import tqdm
 
 from dexvil.env import VisualHandEnv, make_env
-from dexvil.workers import run_jobs
+from dexvil.workers import retry_reporter, run_jobs
 
 
 class Policy(Protocol):
@@ -104,16 +104,9 @@ def run_episodes(
     results: dict[int, EpisodeResult] = {}
     with tqdm(total=len(seeds), desc=description, unit="ep", disable=not progress, dynamic_ncols=True) as bar:
         for seed, result in run_jobs(
-            run_episode, env_config.make, policy, seeds, workers=workers, on_retry=_report_retry(bar)
+            run_episode, env_config.make, policy, seeds, workers=workers, on_retry=retry_reporter(bar, "episode with seed")
         ):
             results[seed] = result
             bar.update(1)
             bar.set_postfix(success=f"{np.mean([r.success for r in results.values()]):.2f}")
     return [results[seed] for seed in seeds]
-
-
-def _report_retry(bar: tqdm) -> Callable[[int, str], None]:
-    def report(seed: int, reason: str) -> None:
-        bar.write(f"episode with seed {seed} failed ({reason}); retrying it once")
-
-    return report

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import multiprocessing
 import signal
+import sys
 import traceback
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
@@ -37,6 +38,15 @@ class _Worker:
     process: multiprocessing.Process
     connection: Connection
     key: int | None = None
+
+
+def retry_reporter(bar: Any, what: str = "episode") -> Callable[[int, str], None]:
+    """An `on_retry` that prints above a tqdm bar, on stderr."""
+
+    def report(key: int, reason: str) -> None:
+        bar.write(f"{what} {key} failed ({reason}); retrying it once", file=sys.stderr)
+
+    return report
 
 
 def run_jobs(
@@ -105,14 +115,28 @@ def _run_pool(
             on_retry(key, reason)
         pending.appendleft(key)
 
+    def replace(worker: _Worker) -> _Worker:
+        worker.connection.close()
+        fresh = start()
+        _wait_until_ready([fresh], startup_timeout)
+        pool[pool.index(worker)] = fresh
+        return fresh
+
     try:
         pool = [start() for _ in range(size)]
         _wait_until_ready(pool, startup_timeout)
         while pending or any(w.key is not None for w in pool):
-            for worker in pool:
-                if worker.key is None and pending:
-                    worker.key = pending.popleft()
+            for worker in list(pool):
+                if worker.key is not None or not pending:
+                    continue
+                if not worker.process.is_alive():  # died while idle
+                    worker = replace(worker)
+                worker.key = pending.popleft()
+                try:
                     worker.connection.send(worker.key)
+                except OSError:
+                    fail(worker, f"worker process died (exit code {worker.process.exitcode})")
+                    replace(worker)
             busy = [w for w in pool if w.key is not None]
             waitables = {w.connection: w for w in busy} | {w.process.sentinel: w for w in busy}
             for ready in wait(list(waitables)):
@@ -121,10 +145,8 @@ def _run_pool(
                     continue  # already handled through its other handle
                 message = _receive(worker)
                 if message is None:  # the process died
-                    code = worker.process.exitcode
-                    fail(worker, f"worker process died (exit code {code})")
-                    pool[pool.index(worker)] = replacement = start()
-                    _wait_until_ready([replacement], startup_timeout)
+                    fail(worker, f"worker process died (exit code {worker.process.exitcode})")
+                    replace(worker)
                 elif message[0] == "ok":
                     key = worker.key
                     worker.key = None

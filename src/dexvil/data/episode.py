@@ -39,6 +39,13 @@ class Episode:
     def num_samples(self) -> int:
         return len(self.actions)
 
+    @property
+    def nbytes(self) -> int:
+        """Uncompressed size of all arrays: an upper bound of its size on disk."""
+        arrays = [self.actions, self.executed_actions, self.states, self.proprio, self.touch, self.expert_state,
+                  self.rewards, self.dones, self.success, *self.images.values()]
+        return sum(array.nbytes for array in arrays)
+
 
 @dataclass(frozen=True)
 class RecordSpec:

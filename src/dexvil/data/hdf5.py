@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -29,8 +30,12 @@ from dexvil.errors import DexvilError
 FORMAT_VERSION = 1
 VALID_EVERY = 10
 COMPRESSIONS = ("gzip", "lzf", "none")
+# Frames: gzip at level 1 (benchmarks/bench_collect.py): within a few % of lzf in speed × size,
+# smaller files, and readable by every HDF5 tool (lzf needs h5py's filter).
+_FILTERS = {"gzip": {"compression": "gzip", "compression_opts": 1}, "lzf": {"compression": "lzf"}, "none": {}}
 STATS_KEYS = {"proprio": "obs/proprio", "action": "actions"}
 _DEMO = re.compile(r"demo_(\d+)$")
+_SPACE_MARGIN = 256 * 2**10  # bytes kept free beyond an episode's raw size, for HDF5's metadata
 
 
 class DatasetError(DexvilError):
@@ -64,7 +69,7 @@ def open_hdf5(path: Path, mode: str = "r") -> h5py.File:
     try:
         return h5py.File(path, mode)
     except OSError as error:
-        if "lock" in str(error).lower():
+        if "unable to lock file" in str(error).lower():
             raise DatasetError(f"{path} is open for writing elsewhere (another collect or render?): {error}.") from None
         raise DatasetError(
             f"{path} is not a readable HDF5 dataset ({error}): it is truncated or corrupt; "
@@ -84,6 +89,13 @@ def completed_demos(file: h5py.File) -> list[str]:
         return []
     names = [name for name, group in file["data"].items() if _DEMO.match(name) and "num_samples" in group.attrs]
     return sorted(names, key=demo_index)
+
+
+def unfinished_demos(file: h5py.File) -> list[str]:
+    """Episodes whose writing was interrupted (no num_samples attr)."""
+    if "data" not in file:
+        return []
+    return [name for name, group in file["data"].items() if _DEMO.match(name) and "num_samples" not in group.attrs]
 
 
 def rejected_episodes(file: h5py.File) -> list[int]:
@@ -146,7 +158,7 @@ class DemoWriter:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.env_args = dict(env_args)
-        self._compression = None if compression == "none" else compression
+        self._filters = _FILTERS[compression]
         self._file = open_hdf5(self.path, "a")
         try:
             self._prepare()
@@ -158,8 +170,7 @@ class DemoWriter:
         data = self._file.require_group("data")
         self.ensure_attr("env_args", self.env_args)
         data.attrs.setdefault("format_version", FORMAT_VERSION)
-        finished = set(completed_demos(self._file))
-        for name in [n for n in data if _DEMO.match(n) and n not in finished]:
+        for name in unfinished_demos(self._file):
             del data[name]  # an episode interrupted mid-write: it is recorded again
         self._sync()
 
@@ -189,7 +200,19 @@ class DemoWriter:
 
     # ---------------------------------------------------------------- writing
     def write(self, index: int, episode: Episode) -> None:
-        """Write episode `index` and make it durable (flush + fsync)."""
+        """Write episode `index` and make it durable (flush + fsync).
+
+        Free space is checked first: HDF5 can crash on a failed write, so a full
+        disk is refused before anything is written.
+        """
+        free = shutil.disk_usage(self.path.parent).free
+        needed = episode.nbytes + _SPACE_MARGIN
+        if free < needed:
+            raise DatasetError(
+                f"Not enough free disk space to write episode {index} to {self.path} (it needs up to "
+                f"{needed / 2**20:.1f} MiB, {free / 2**20:.1f} MiB are free); the {self.num_demos} episodes "
+                "finished before it are intact. Free disk space, then rerun the same command to resume."
+            )
         try:
             self._write(index, episode)
             self._update_masks()
@@ -221,7 +244,7 @@ class DemoWriter:
             group.create_dataset(name, data=value)
         for camera, frames in episode.images.items():
             group.create_dataset(
-                image_key(camera), data=frames, chunks=(1, *frames.shape[1:]), compression=self._compression
+                image_key(camera), data=frames, chunks=(1, *frames.shape[1:]), **self._filters
             )
         for key, value in episode.attrs.items():
             group.attrs[key] = value

@@ -1,0 +1,279 @@
+"""Collection into HDF5, resume, refusal, re-rendering and the dataset reader, on real files."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import h5py
+import numpy as np
+import pytest
+import torch
+
+from dexvil.cli import main
+from dexvil.collect import CollectConfig, collect
+from dexvil.data.dataset import DemoDataset, frame_stack_indices
+from dexvil.data.hdf5 import DatasetError, open_hdf5
+from dexvil.data.inspect import inspect_dataset
+from dexvil.rerender import rerender
+
+SIZE = 32
+
+
+@pytest.fixture(scope="module")
+def door_dataset(tmp_path_factory):
+    """3 door episodes, two cameras, collected by 2 workers."""
+    path = tmp_path_factory.mktemp("data") / "door.hdf5"
+    report = collect(
+        CollectConfig(task="door", episodes=3, out=path, cameras=("vil_camera", "fixed"), size=SIZE, workers=2),
+        progress=False,
+    )
+    assert (report.kept, report.recorded_now, report.source_success_rate) == (3, 3, 1.0)
+    return path
+
+
+def test_round_trip_layout(door_dataset):
+    with h5py.File(door_dataset) as file:
+        env_args = json.loads(file["data"].attrs["env_args"])
+        assert env_args == {"task": "door", "cameras": ["vil_camera", "fixed"], "size": SIZE, "quality": "fast",
+                            "horizon": 200, "touch": "raw"}
+        assert sorted(file["data"]) == ["demo_0", "demo_1", "demo_2"]
+        for i in range(3):
+            demo = file[f"data/demo_{i}"]
+            assert demo.attrs["seed"] == i and demo.attrs["num_samples"] == 200 and demo.attrs["source"] == "expert"
+            assert demo["actions"].shape == (200, 28) and demo["actions"].dtype == np.float32
+            assert demo["states"].dtype == np.float64 and demo["obs/state"].shape == (200, 39)
+            assert demo["obs/proprio"].shape == (200, 59) and demo["obs/touch"].shape == (200, 21)
+            image = demo["obs/vil_camera_image"]
+            assert image.shape == (200, SIZE, SIZE, 3) and image.dtype == np.uint8
+            assert image.chunks == (1, SIZE, SIZE, 3) and image.compression == "gzip"
+            assert demo["obs/fixed_image"].shape == image.shape
+            assert bool(demo["success"][-1]) and demo.attrs["episode_success"]
+        assert [n.decode() for n in file["mask/train"][()]] == ["demo_0", "demo_1", "demo_2"]
+        assert len(file["mask/valid"][()]) == 0
+
+
+def test_episode_matches_a_fresh_env_rollout(door_dataset):
+    """Stored observations are what the env shows for that seed, at the stored states."""
+    import dexvil
+    from dexvil.experts import load_expert
+
+    env = dexvil.make_env("door", size=SIZE, frames=1, touch="raw")
+    expert = load_expert("door")
+    obs, info = env.reset(seed=1)
+    with h5py.File(door_dataset) as file:
+        demo = file["data/demo_1"]
+        for t in range(5):
+            assert np.array_equal(demo["obs/vil_camera_image"][t], obs["rgb"][-1])
+            assert np.array_equal(demo["obs/touch"][t], obs["touch"])
+            assert np.array_equal(demo["obs/state"][t], info["state"])
+            assert np.array_equal(demo["states"][t], env.get_sim_state())
+            action = expert.act(info["state"])
+            assert np.array_equal(demo["actions"][t], action)
+            obs, _, _, _, info = env.step(action)
+
+
+def test_rerender_with_own_camera_and_size_reproduces_frames(door_dataset, tmp_path):
+    out = tmp_path / "again.hdf5"
+    assert rerender(door_dataset, out, ("vil_camera",), SIZE, workers=2, progress=False) == 3
+    with h5py.File(door_dataset) as a, h5py.File(out) as b:
+        for i in range(3):
+            assert np.array_equal(a[f"data/demo_{i}/obs/vil_camera_image"][()], b[f"data/demo_{i}/obs/vil_camera_image"][()])
+            assert np.array_equal(a[f"data/demo_{i}/actions"][()], b[f"data/demo_{i}/actions"][()])
+        assert json.loads(b["data"].attrs["env_args"])["cameras"] == ["vil_camera"]
+    assert rerender(door_dataset, out, ("vil_camera",), SIZE, progress=False) == 0, "finished: nothing to redo"
+    other = tmp_path / "fixed48.hdf5"
+    rerender(door_dataset, other, ("fixed",), 48, progress=False)
+    with h5py.File(other) as file:
+        assert file["data/demo_0/obs/fixed_image"].shape == (200, 48, 48, 3)
+
+
+def test_mismatched_file_is_refused(door_dataset, tmp_path):
+    with pytest.raises(DatasetError, match=r"size: file has 32, asked 64"):
+        collect(CollectConfig(task="door", episodes=4, out=door_dataset, cameras=("vil_camera", "fixed"), size=64),
+                progress=False)
+    with pytest.raises(DatasetError, match=r"task: file has 'door', asked 'pen'"):
+        collect(CollectConfig(task="pen", episodes=4, out=door_dataset, cameras=("vil_camera", "fixed"), size=SIZE),
+                progress=False)
+    with pytest.raises(DatasetError, match=r"seed: file has 0, asked 5"):
+        collect(CollectConfig(task="door", episodes=4, out=door_dataset, cameras=("vil_camera", "fixed"), size=SIZE,
+                              seed=5), progress=False)
+    with h5py.File(door_dataset) as file:
+        assert len(file["data"]) == 3, "nothing was written by the refused runs"
+
+
+def test_frame_stack_indices_clamp_at_episode_starts():
+    assert frame_stack_indices([3, 2], 3).tolist() == [[0, 0, 0], [0, 0, 1], [0, 1, 2], [3, 3, 3], [3, 3, 4]]
+    assert frame_stack_indices([2, 1], 1).tolist() == [[0], [1], [2]]
+
+
+def test_demo_dataset_samples_and_stats(door_dataset):
+    data = DemoDataset(door_dataset, frames=3, split="train")
+    assert len(data) == 600 and data.camera == "vil_camera"
+    with h5py.File(door_dataset) as file:
+        frames = file["data/demo_1/obs/vil_camera_image"][()]
+        actions = np.concatenate([file[f"data/demo_{i}/actions"][()] for i in range(3)])
+        proprio = np.concatenate([file[f"data/demo_{i}/obs/proprio"][()] for i in range(3)])
+        touch = file["data/demo_1/obs/touch"][()]
+        assert json.loads(file["stats"].attrs["demos"]) == ["demo_0", "demo_1", "demo_2"]
+    first, later = data[200], data[205]  # demo_1 starts at row 200
+    assert torch.equal(first["rgb"], torch.from_numpy(frames[[0, 0, 0]]))
+    assert torch.equal(later["rgb"], torch.from_numpy(frames[[3, 4, 5]]))
+    assert torch.equal(later["action"], torch.from_numpy(actions[205]))
+    assert torch.equal(later["touch"], torch.from_numpy((touch[5] > 0).astype(np.float32)))
+    np.testing.assert_allclose(data.stats["action_mean"], actions.mean(0), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(data.stats["proprio_std"], proprio.std(0), rtol=1e-4, atol=1e-6)
+    batch = data.batch(torch.tensor([0, 205, 599]))
+    assert batch["rgb"].shape == (3, 3, SIZE, SIZE, 3) and batch["proprio"].shape == (3, 59)
+    raw = DemoDataset(door_dataset, frames=1, split="all", camera="fixed", touch="raw")
+    assert raw[205]["rgb"].shape == (1, SIZE, SIZE, 3) and torch.equal(raw[205]["touch"], torch.from_numpy(touch[5]))
+    assert "touch" not in DemoDataset(door_dataset, touch="off")[0]
+    with pytest.raises(DatasetError, match="no 'valid' episodes"):
+        DemoDataset(door_dataset, split="valid")
+    with pytest.raises(DatasetError, match="no 'view_1' images"):
+        DemoDataset(door_dataset, camera="view_1")
+
+
+def test_only_success_rejects_and_resumes(tmp_path):
+    path = tmp_path / "pen.hdf5"
+    config = CollectConfig(task="pen", episodes=6, out=path, size=SIZE, only_success=True)  # seeds 0-5
+    report = collect(config, progress=False)
+    assert report.kept + report.rejected == 6 and report.rejected >= 1
+    with h5py.File(path) as file:
+        kept_seeds = sorted(int(file[f"data/{n}"].attrs["seed"]) for n in file["data"])
+        assert all(file[f"data/{n}"].attrs["episode_success"] for n in file["data"])
+    assert collect(config, progress=False).recorded_now == 0, "rejected episodes are not rolled out again"
+    assert inspect_dataset(path).rejected_episodes == report.rejected
+    assert len(kept_seeds) == report.kept
+
+
+def test_dataset_info_and_broken_files(door_dataset, tmp_path, capsys):
+    assert main(["dataset", "info", str(door_dataset)]) == 0
+    out = capsys.readouterr().out
+    assert "episodes 3 (train 3, valid 0)" in out and "source success 1.00" in out
+    assert "bytes per frame on disk (3072 raw" in out
+    info = inspect_dataset(door_dataset)
+    assert info.frames == 600 and not info.broken and 0 < info.bytes_per_frame["vil_camera"] < 3072
+
+    truncated = tmp_path / "truncated.hdf5"
+    truncated.write_bytes(door_dataset.read_bytes()[: door_dataset.stat().st_size // 2])
+    assert main(["dataset", "info", str(truncated)]) == 2
+    err = capsys.readouterr().err
+    assert "is not a readable HDF5 dataset" in err and "truncated or corrupt" in err and err.count("\n") == 1
+
+    garbage = tmp_path / "garbage.hdf5"
+    garbage.write_bytes(b"not an hdf5 file at all")
+    with pytest.raises(DatasetError, match="truncated or corrupt"):
+        open_hdf5(garbage)
+
+    damaged = tmp_path / "damaged.hdf5"
+    damaged.write_bytes(door_dataset.read_bytes())
+    with h5py.File(damaged, "a") as file:
+        del file["data/demo_2/obs/fixed_image"]
+        file["data"].create_group("demo_7").create_dataset("actions", data=np.zeros((3, 28)))
+    info = inspect_dataset(damaged)
+    assert info.broken == {"demo_7": "unfinished (interrupted while being written)", "demo_2": "missing obs/fixed_image"}
+    assert main(["dataset", "info", str(damaged)]) == 1
+    assert "broken: demo_2: missing obs/fixed_image" in capsys.readouterr().out
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A real 2 MiB filesystem (tmpfs), grown by remounting."""
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mount)], capture_output=True).returncode:
+        pytest.skip("mounting a tmpfs needs root")
+    yield mount
+    subprocess.run(["umount", str(mount)], check=True)
+
+
+def test_disk_full_keeps_earlier_episodes(small_disk, capsys):
+    path = small_disk / "door.hdf5"
+    command = ["collect", "--task", "door", "--episodes", "4", "--size", str(SIZE), "--out", str(path)]
+    assert main(command) == 2
+    err = capsys.readouterr().err
+    assert "Not enough free disk space to write episode" in err and "finished before it are intact" in err
+    written = inspect_dataset(path)
+    assert 1 <= written.episodes < 4 and not written.broken
+    subprocess.run(["mount", "-o", "remount,size=16m", str(small_disk)], check=True)
+    assert main(command) == 0
+    assert inspect_dataset(path).episodes == 4
+
+
+# --------------------------------------------------------------- kill and resume
+def _collect_command(path, episodes, workers):
+    return [sys.executable, "-m", "dexvil", "collect", "--task", "door", "--episodes", str(episodes),
+            "--size", str(SIZE), "--workers", str(workers), "--out", str(path)]
+
+
+def _wait_for_progress(process, stderr_lines, episodes_done, timeout=240):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if any(f"| {episodes_done}/" in line for line in stderr_lines):
+            return
+        assert process.poll() is None, "".join(stderr_lines)
+        time.sleep(0.2)
+    pytest.fail("collection made no progress")
+
+
+def _read_stderr(process, lines):
+    for chunk in iter(lambda: process.stderr.read(256), ""):
+        lines.append(chunk)
+
+
+def _running(pid):
+    try:
+        with open(f"/proc/{pid}/status") as status:
+            return "zombie" not in status.read().lower()
+    except FileNotFoundError:
+        return False
+
+
+def _children(pid):
+    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout
+    return [int(p) for p in out.split()]
+
+
+def test_killed_worker_is_reported_and_its_episode_retried(tmp_path):
+    path = tmp_path / "workers.hdf5"
+    process = subprocess.Popen(_collect_command(path, 5, 2), stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    threading.Thread(target=_read_stderr, args=(process, lines), daemon=True).start()
+    _wait_for_progress(process, lines, 1)
+    workers = [p for p in _children(process.pid) if "spawn_main" in open(f"/proc/{p}/cmdline").read()]
+    assert len(workers) == 2
+    os.kill(workers[0], signal.SIGKILL)
+    stdout, _ = process.communicate(timeout=300)
+    assert process.returncode == 0, "".join(lines)
+    assert "failed (worker process died (exit code -9)); retrying it once" in "".join(lines)
+    with h5py.File(path) as file:
+        assert sorted(int(file[f"data/{n}"].attrs["seed"]) for n in file["data"]) == [0, 1, 2, 3, 4]
+
+
+def test_killed_parent_leaves_a_readable_file_and_rerun_resumes(tmp_path):
+    path = tmp_path / "parent.hdf5"
+    process = subprocess.Popen(_collect_command(path, 6, 2), stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    threading.Thread(target=_read_stderr, args=(process, lines), daemon=True).start()
+    _wait_for_progress(process, lines, 2)
+    workers = _children(process.pid)
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=30)
+    deadline = time.time() + 30
+    while any(_running(p) for p in workers) and time.time() < deadline:
+        time.sleep(0.2)
+    assert not any(_running(p) for p in workers), "workers exit when their parent is gone"
+    interrupted = inspect_dataset(path)
+    assert 2 <= interrupted.episodes < 6 and set(interrupted.broken) <= {f"demo_{i}" for i in range(6)}
+    rerun = subprocess.run(_collect_command(path, 6, 2), capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    assert f"this run recorded {6 - interrupted.episodes} episodes" in rerun.stdout
+    resumed = inspect_dataset(path)
+    assert resumed.episodes == 6 and not resumed.broken
+    with h5py.File(path) as file:
+        seeds = sorted(int(file[f"data/{n}"].attrs["seed"]) for n in file["data"])
+        assert seeds == list(range(6))
