@@ -249,7 +249,10 @@ def test_killed_worker_is_reported_and_its_episode_retried(tmp_path):
     os.kill(workers[0], signal.SIGKILL)
     stdout, _ = process.communicate(timeout=300)
     assert process.returncode == 0, "".join(lines)
-    assert "failed (worker process died (exit code -9)); retrying it once" in "".join(lines)
+    # Busy, its episode is retried; idle (between episodes), it is replaced. Either way it is reported.
+    output = "".join(lines)
+    assert ("failed (worker process died (exit code -9)); retrying it once" in output
+            or "a worker process died while idle (exit code -9); started a new one" in output), output
     with h5py.File(path) as file:
         assert sorted(int(file[f"data/{n}"].attrs["seed"]) for n in file["data"]) == [0, 1, 2, 3, 4]
 

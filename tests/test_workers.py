@@ -1,6 +1,7 @@
 """The worker pool: results, crash reports and retries, with real worker processes."""
 
 import os
+import time
 from pathlib import Path
 
 import pytest
@@ -33,13 +34,14 @@ def raise_on_2(env, marker_dir, key):
 
 
 def die_after_replying(env, marker_dir, key):
-    """Key 0 kills its worker just after replying, while it takes (or waits for) its next job."""
+    """Key 0 kills its worker from a timer thread, outside the job's own control flow."""
     marker = Path(marker_dir) / "died"
     if key == 0 and not marker.exists():
         marker.touch()
         import threading
 
         threading.Timer(0.05, os._exit, args=(9,)).start()
+    time.sleep(0.2)
     return key
 
 
@@ -49,23 +51,25 @@ def test_results_are_complete_in_any_order(tmp_path):
 
 
 def test_dead_worker_is_reported_and_its_job_retried(tmp_path):
-    retries = []
-    results = dict(run_jobs(die_once_on_3, ENV, str(tmp_path), range(6), workers=2,
-                            on_retry=lambda key, why: retries.append((key, why))))
+    messages = []
+    results = dict(run_jobs(die_once_on_3, ENV, str(tmp_path), range(6), workers=2, key_name="seed",
+                            on_failure=messages.append))
     assert results == {k: k * k for k in range(6)}
-    assert retries == [(3, "worker process died (exit code 7)")]
+    assert messages == ["seed 3 failed (worker process died (exit code 7)); retrying it once"]
 
 
-def test_worker_dying_between_jobs_is_replaced(tmp_path):
-    results = dict(run_jobs(die_after_replying, ENV, str(tmp_path), range(8), workers=2))
+def test_worker_killed_by_a_thread_is_replaced(tmp_path):
+    messages = []
+    results = dict(run_jobs(die_after_replying, ENV, str(tmp_path), range(8), workers=2, on_failure=messages.append))
     assert results == {k: k for k in range(8)}
+    assert len(messages) == 1 and "worker process died" in messages[0] and "exit code 9" in messages[0]
 
 
 def test_a_job_failing_twice_stops_with_its_key_and_error(tmp_path):
-    retries = []
-    with pytest.raises(WorkerError, match=r"key 2 failed twice: RuntimeError: boom .*test_workers.py"):
-        dict(run_jobs(raise_on_2, ENV, str(tmp_path), range(4), workers=2, on_retry=lambda k, w: retries.append(k)))
-    assert retries == [2]
+    messages = []
+    with pytest.raises(WorkerError, match=r"Job 2 failed twice: RuntimeError: boom .*test_workers.py"):
+        dict(run_jobs(raise_on_2, ENV, str(tmp_path), range(4), workers=2, on_failure=messages.append))
+    assert len(messages) == 1 and messages[0].startswith("job 2 failed (RuntimeError: boom")
 
 
 def test_env_that_cannot_be_built_is_a_clear_error():

@@ -19,7 +19,7 @@ from dexvil.env import check_camera
 from dexvil.experts import DEFAULT_VARIANT, load_expert
 from dexvil.rollout import EnvConfig
 from dexvil.tasks import get_task
-from dexvil.workers import retry_reporter, run_jobs
+from dexvil.workers import report_above, run_jobs
 
 
 @dataclass(frozen=True)
@@ -86,7 +86,7 @@ def collect(config: CollectConfig, *, progress: bool = True) -> CollectReport:
         try:
             for seed, episode in run_jobs(
                 record_episode, config.env_config().make, spec, todo, workers=config.workers,
-                on_retry=retry_reporter(bar, "episode with seed"),
+                key_name="episode with seed", on_failure=report_above(bar),
             ):
                 index = seed - config.seed
                 if config.only_success and not episode.episode_success:

@@ -17,7 +17,7 @@ from dexvil.data.hdf5 import DemoWriter, completed_demos, demo_index, demo_name,
 from dexvil.env import VisualHandEnv, check_camera
 from dexvil.rollout import EnvConfig
 from dexvil.tasks import get_task
-from dexvil.workers import retry_reporter, run_jobs
+from dexvil.workers import report_above, run_jobs
 
 
 @dataclass(frozen=True)
@@ -75,7 +75,7 @@ def rerender(
                   disable=not progress, dynamic_ncols=True) as bar:
             for index, images in run_jobs(
                 _render_demo, config.make, RenderJob(dataset, tuple(cameras)), todo, workers=workers,
-                on_retry=retry_reporter(bar, "episode"),
+                key_name="episode", on_failure=report_above(bar),
             ):
                 episode = read_episode(source, demo_name(index), cameras=())
                 episode.images = images

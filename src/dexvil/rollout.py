@@ -16,7 +16,7 @@ import numpy as np
 from tqdm import tqdm
 
 from dexvil.env import VisualHandEnv, make_env
-from dexvil.workers import retry_reporter, run_jobs
+from dexvil.workers import report_above, run_jobs
 
 
 class Policy(Protocol):
@@ -104,7 +104,7 @@ def run_episodes(
     results: dict[int, EpisodeResult] = {}
     with tqdm(total=len(seeds), desc=description, unit="ep", disable=not progress, dynamic_ncols=True) as bar:
         for seed, result in run_jobs(
-            run_episode, env_config.make, policy, seeds, workers=workers, on_retry=retry_reporter(bar, "episode with seed")
+            run_episode, env_config.make, policy, seeds, workers=workers, key_name="episode with seed", on_failure=report_above(bar)
         ):
             results[seed] = result
             bar.update(1)

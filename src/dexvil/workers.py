@@ -40,13 +40,9 @@ class _Worker:
     key: int | None = None
 
 
-def retry_reporter(bar: Any, what: str = "episode") -> Callable[[int, str], None]:
-    """An `on_retry` that prints above a tqdm bar, on stderr."""
-
-    def report(key: int, reason: str) -> None:
-        bar.write(f"{what} {key} failed ({reason}); retrying it once", file=sys.stderr)
-
-    return report
+def report_above(bar: Any) -> Callable[[str], None]:
+    """An `on_failure` that prints above a tqdm bar, on stderr."""
+    return lambda message: bar.write(message, file=sys.stderr)
 
 
 def run_jobs(
@@ -56,13 +52,16 @@ def run_jobs(
     keys: Iterable[int],
     *,
     workers: int = 1,
-    on_retry: Callable[[int, str], None] | None = None,
+    key_name: str = "job",
+    on_failure: Callable[[str], None] | None = None,
     startup_timeout: float = STARTUP_TIMEOUT_S,
 ) -> Iterator[tuple[int, Any]]:
     """Yield `(key, job(env, context, key))` for every key, in completion order.
 
-    `make_env` must be picklable (a frozen config's bound `make`, say). With
-    `workers=1` everything runs in this process (no isolation, no retries).
+    `make_env` must be picklable (a frozen config's bound `make`, say).
+    `on_failure` gets one sentence per worker death or failed job (named
+    "<key_name> <key>"). With `workers=1` everything runs in this process (no
+    isolation, no retries).
     """
     keys = list(keys)
     if workers < 1:
@@ -70,7 +69,8 @@ def run_jobs(
     if workers == 1 or len(keys) <= 1:
         yield from _run_here(job, make_env, context, keys)
     else:
-        yield from _run_pool(job, make_env, context, keys, min(workers, len(keys)), on_retry, startup_timeout)
+        report = on_failure or (lambda message: None)
+        yield from _run_pool(job, make_env, context, keys, min(workers, len(keys)), key_name, report, startup_timeout)
 
 
 def _run_here(job: Job, make_env: EnvFactory, context: Any, keys: list[int]) -> Iterator[tuple[int, Any]]:
@@ -88,7 +88,8 @@ def _run_pool(
     context: Any,
     keys: list[int],
     size: int,
-    on_retry: Callable[[int, str], None] | None,
+    key_name: str,
+    report: Callable[[str], None],
     startup_timeout: float,
 ) -> Iterator[tuple[int, Any]]:
     spawn = multiprocessing.get_context("spawn")
@@ -109,10 +110,9 @@ def _run_pool(
         if key is None:
             return
         if key in failures:
-            raise WorkerError(f"The job for key {key} failed twice: {failures[key]}; then: {reason}.")
+            raise WorkerError(f"{key_name.capitalize()} {key} failed twice: {failures[key]}; then: {reason}.")
         failures[key] = reason
-        if on_retry is not None:
-            on_retry(key, reason)
+        report(f"{key_name} {key} failed ({reason}); retrying it once")
         pending.appendleft(key)
 
     def replace(worker: _Worker) -> _Worker:
@@ -129,7 +129,8 @@ def _run_pool(
             for worker in list(pool):
                 if worker.key is not None or not pending:
                     continue
-                if not worker.process.is_alive():  # died while idle
+                if not worker.process.is_alive():
+                    report(f"a worker process died while idle (exit code {worker.process.exitcode}); started a new one")
                     worker = replace(worker)
                 worker.key = pending.popleft()
                 try:
