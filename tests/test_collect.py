@@ -257,6 +257,22 @@ def test_killed_worker_is_reported_and_its_episode_retried(tmp_path):
         assert sorted(int(file[f"data/{n}"].attrs["seed"]) for n in file["data"]) == [0, 1, 2, 3, 4]
 
 
+def test_ctrl_c_saves_finished_episodes_and_says_how_to_resume(tmp_path):
+    path = tmp_path / "interrupted.hdf5"
+    process = subprocess.Popen(_collect_command(path, 8, 2), stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    reader = threading.Thread(target=_read_stderr, args=(process, lines), daemon=True)
+    reader.start()
+    _wait_for_progress(process, lines, 1)
+    process.send_signal(signal.SIGINT)
+    assert process.wait(timeout=60) == 130
+    reader.join(timeout=10)
+    saved = inspect_dataset(path)
+    assert f"dexvil: interrupted: {saved.episodes} of 8 episodes are saved in {path}; rerun the same command to resume." \
+        in "".join(lines)
+    assert 1 <= saved.episodes < 8 and not saved.broken
+
+
 def test_killed_parent_leaves_a_readable_file_and_rerun_resumes(tmp_path):
     path = tmp_path / "parent.hdf5"
     process = subprocess.Popen(_collect_command(path, 6, 2), stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
@@ -280,3 +296,22 @@ def test_killed_parent_leaves_a_readable_file_and_rerun_resumes(tmp_path):
     with h5py.File(path) as file:
         seeds = sorted(int(file[f"data/{n}"].attrs["seed"]) for n in file["data"])
         assert seeds == list(range(6))
+
+
+def test_cli_collect_and_render(tmp_path, capsys):
+    path, views = tmp_path / "pen.hdf5", tmp_path / "pen_views.hdf5"
+    assert main(["collect", "--task", "pen", "--episodes", "2", "--size", str(SIZE), "--out", str(path),
+                 "--action-noise", "0.1", "--seed", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "2/2 episodes finished, 2 kept, 0 rejected" in out and "frames/s" in out
+    with h5py.File(path) as file:
+        demo = file["data/demo_0"]
+        assert demo.attrs["seed"] == 3 and demo.attrs["action_noise"] == pytest.approx(0.1)
+        assert not np.array_equal(demo["actions"][()], demo["executed_actions"][()]), "noise is executed, labels clean"
+    assert main(["render", "--dataset", str(path), "--camera", "view_1", "--camera", "view_4", "--size", "24",
+                 "--out", str(views), "--workers", "2"]) == 0
+    assert "2 episodes rendered from view_1, view_4 at 24×24" in capsys.readouterr().out
+    with h5py.File(views) as file:
+        assert file["data/demo_1/obs/view_4_image"].shape == (100, 24, 24, 3)
+    assert main(["render", "--dataset", str(path), "--camera", "view_9", "--out", str(views)]) == 2
+    assert "Unknown camera 'view_9' for task 'pen'" in capsys.readouterr().err

@@ -29,8 +29,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return args.run(args) or 0
-    except KeyboardInterrupt:
-        print("dexvil: interrupted.", file=sys.stderr)
+    except KeyboardInterrupt as interrupt:
+        print(f"dexvil: {interrupt or 'interrupted.'}", file=sys.stderr)
         return 130
     except (DexvilError, ValueError, OSError) as error:
         print(f"dexvil: error: {error}", file=sys.stderr)

@@ -187,7 +187,11 @@ def _wait_until_ready(pool: list[_Worker], timeout: float) -> None:
 
 
 def _stop(pool: list[_Worker]) -> None:
+    """Idle workers are asked to stop; busy ones (an interrupted run) are terminated at once."""
     for worker in pool:
+        if worker.key is not None:
+            worker.process.terminate()
+            continue
         try:
             worker.connection.send(None)
         except (OSError, ValueError):
