@@ -220,9 +220,14 @@ def _wait_for_progress(process, stderr_lines, episodes_done, timeout=240):
     pytest.fail("collection made no progress")
 
 
-def _read_stderr(process, lines):
-    for chunk in iter(lambda: process.stderr.read(256), ""):
-        lines.append(chunk)
+def _start_collect(path, episodes):
+    """`dexvil collect` with 2 workers in a subprocess; its stderr collected by a thread."""
+    process = subprocess.Popen(_collect_command(path, episodes, 2), stderr=subprocess.PIPE, stdout=subprocess.PIPE,
+                               text=True)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(lambda: process.stderr.read(256), "")), daemon=True)
+    reader.start()
+    return process, lines, reader
 
 
 def _running(pid):
@@ -240,9 +245,7 @@ def _children(pid):
 
 def test_killed_worker_is_reported_and_its_episode_retried(tmp_path):
     path = tmp_path / "workers.hdf5"
-    process = subprocess.Popen(_collect_command(path, 5, 2), stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-    lines: list[str] = []
-    threading.Thread(target=_read_stderr, args=(process, lines), daemon=True).start()
+    process, lines, _ = _start_collect(path, 5)
     _wait_for_progress(process, lines, 1)
     workers = [p for p in _children(process.pid) if "spawn_main" in open(f"/proc/{p}/cmdline").read()]
     assert len(workers) == 2
@@ -259,10 +262,7 @@ def test_killed_worker_is_reported_and_its_episode_retried(tmp_path):
 
 def test_ctrl_c_saves_finished_episodes_and_says_how_to_resume(tmp_path):
     path = tmp_path / "interrupted.hdf5"
-    process = subprocess.Popen(_collect_command(path, 8, 2), stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-    lines: list[str] = []
-    reader = threading.Thread(target=_read_stderr, args=(process, lines), daemon=True)
-    reader.start()
+    process, lines, reader = _start_collect(path, 8)
     _wait_for_progress(process, lines, 1)
     process.send_signal(signal.SIGINT)
     assert process.wait(timeout=60) == 130
@@ -275,9 +275,7 @@ def test_ctrl_c_saves_finished_episodes_and_says_how_to_resume(tmp_path):
 
 def test_killed_parent_leaves_a_readable_file_and_rerun_resumes(tmp_path):
     path = tmp_path / "parent.hdf5"
-    process = subprocess.Popen(_collect_command(path, 6, 2), stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-    lines: list[str] = []
-    threading.Thread(target=_read_stderr, args=(process, lines), daemon=True).start()
+    process, lines, _ = _start_collect(path, 6)
     _wait_for_progress(process, lines, 2)
     workers = _children(process.pid)
     process.send_signal(signal.SIGKILL)
@@ -303,7 +301,7 @@ def test_cli_collect_and_render(tmp_path, capsys):
     assert main(["collect", "--task", "pen", "--episodes", "2", "--size", str(SIZE), "--out", str(path),
                  "--action-noise", "0.1", "--seed", "3"]) == 0
     out = capsys.readouterr().out
-    assert "2/2 episodes finished, 2 kept, 0 rejected" in out and "frames/s" in out
+    assert "2/2 episodes finished, 2 kept; this run recorded 2 episodes" in out and "frames/s" in out
     with h5py.File(path) as file:
         demo = file["data/demo_0"]
         assert demo.attrs["seed"] == 3 and demo.attrs["action_noise"] == pytest.approx(0.1)

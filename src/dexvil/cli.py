@@ -150,9 +150,10 @@ def _collect(args: argparse.Namespace) -> int:
     )
     report = collect(config)
     rate = "n/a" if report.source_success_rate is None else f"{report.source_success_rate:.2f}"
+    rejected = f", {report.rejected} rejected by --only-success" if args.only_success else ""
     print(
-        f"{report.path}: {report.episodes}/{args.episodes} episodes finished, {report.kept} kept, "
-        f"{report.rejected} rejected (--only-success); this run recorded {report.recorded_now} episodes, "
+        f"{report.path}: {report.episodes}/{args.episodes} episodes finished, {report.kept} kept{rejected}; "
+        f"this run recorded {report.recorded_now} episodes, "
         f"{report.frames_now} frames in {report.seconds:.1f} s ({report.frames_per_second:.0f} frames/s), "
         f"expert success {rate}; file {report.path.stat().st_size / 2**20:.1f} MiB"
     )

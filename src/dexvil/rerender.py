@@ -13,7 +13,15 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from dexvil.data.hdf5 import DemoWriter, completed_demos, demo_index, demo_name, open_hdf5, read_env_args, read_episode
+from dexvil.data.hdf5 import (
+    DemoWriter,
+    completed_demos,
+    demo_index,
+    demo_name,
+    open_hdf5,
+    read_env_args,
+    read_episode,
+)
 from dexvil.env import VisualHandEnv, check_camera
 from dexvil.rollout import EnvConfig
 from dexvil.tasks import get_task
