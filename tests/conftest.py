@@ -30,3 +30,17 @@ def session_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
     cache = tmp_path_factory.mktemp("dexvil-cache")
     os.environ["DEXVIL_CACHE_DIR"] = str(cache)
     return cache
+
+
+@pytest.fixture(scope="session")
+def door_dataset(tmp_path_factory, session_cache) -> Path:
+    """3 door expert episodes at 32×32 from two cameras, collected by 2 workers (read-only for tests)."""
+    from dexvil.collect import CollectConfig, collect
+
+    path = tmp_path_factory.mktemp("data") / "door.hdf5"
+    report = collect(
+        CollectConfig(task="door", episodes=3, out=path, cameras=("vil_camera", "fixed"), size=32, workers=2),
+        progress=False,
+    )
+    assert (report.kept, report.recorded_now, report.source_success_rate) == (3, 3, 1.0)
+    return path

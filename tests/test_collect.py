@@ -23,18 +23,6 @@ from dexvil.rerender import rerender
 SIZE = 32
 
 
-@pytest.fixture(scope="module")
-def door_dataset(tmp_path_factory):
-    """3 door episodes, two cameras, collected by 2 workers."""
-    path = tmp_path_factory.mktemp("data") / "door.hdf5"
-    report = collect(
-        CollectConfig(task="door", episodes=3, out=path, cameras=("vil_camera", "fixed"), size=SIZE, workers=2),
-        progress=False,
-    )
-    assert (report.kept, report.recorded_now, report.source_success_rate) == (3, 3, 1.0)
-    return path
-
-
 def test_round_trip_layout(door_dataset):
     with h5py.File(door_dataset) as file:
         env_args = json.loads(file["data"].attrs["env_args"])

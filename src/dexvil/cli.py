@@ -108,35 +108,56 @@ def _experts_eval(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from dexvil.evaluate import summarize
+    import shutil
+    import time
+
+    from dexvil.algos.bc import TrainConfig, train_bc
+    from dexvil.collect import CollectConfig, collect
+    from dexvil.evaluate import evaluate_policy, record_video
     from dexvil.experts import load_expert
-    from dexvil.rollout import EnvConfig, run_episode, run_episodes
-    from dexvil.video import write_video
+    from dexvil.plots import plot_learning_curve
+    from dexvil.policy import StudentPolicy, read_run_config
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    print(f"[1/3] fetching and verifying the {args.task} expert")
-    expert = load_expert(args.task)
-    print(f"[2/3] evaluating it on {args.episodes} episodes (seeds {args.seed}-{args.seed + args.episodes - 1})")
-    results = run_episodes(
-        EnvConfig(task=args.task, camera=None), expert, range(args.seed, args.seed + args.episodes),
-        workers=args.workers, description=f"{args.task} expert",
+    start = time.perf_counter()
+    print(f"[1/5] fetching and verifying the {args.task} expert")
+    load_expert(args.task)
+    dataset = out / f"{args.task}_{args.size}px.hdf5"
+    print(f"[2/5] collecting {args.demos} expert demonstrations at {args.size}×{args.size} into {dataset}")
+    collected = collect(CollectConfig(task=args.task, episodes=args.demos, out=dataset, size=args.size,
+                                      workers=args.workers))
+    run = out / "bc_run"
+    shutil.rmtree(run, ignore_errors=True)
+    print(f"[3/5] behaviour cloning (the paper's network, 3 frames, touch + proprio) for up to {args.minutes} min")
+    trained = train_bc(dataset=dataset, out=run, config=TrainConfig(epochs=args.max_epochs, max_minutes=args.minutes,
+                                                                    seed=args.seed))
+    print(f"[4/5] evaluating the student on {args.eval_episodes} held-out episodes (seeds 10000+)")
+    config = read_run_config(run)
+    student = StudentPolicy.load(run)
+    summary, _ = evaluate_policy(config.env, student, args.eval_episodes, seed=10000, workers=args.workers)
+    with (run / "metrics.jsonl").open("a") as metrics:  # the curve's last point: held-out success
+        last = json.loads((run / "metrics.jsonl").read_text().splitlines()[-1])
+        metrics.write(json.dumps({**last, "success_rate": summary.success_rate}) + "\n")
+    print("[5/5] writing the video and the learning curve")
+    video = record_video(config.env, student, range(10000, 10000 + 3), out / f"{args.task}_student.mp4")
+    curve = plot_learning_curve(run, out / "learning_curve.png")
+    low, high = summary.success_ci95
+    minutes = (time.perf_counter() - start) / 60
+    paragraph = (
+        f"dexvil demo: a visuomotor policy for {args.task} learned by behaviour cloning from "
+        f"{collected.kept} expert demonstrations ({args.size}×{args.size} vil_camera frames, 3-frame stacks, "
+        f"proprioception and binary touch). After {trained.epochs} epochs ({trained.train_seconds / 60:.1f} min of "
+        f"training on {'the GPU' if config.train.get('device') == 'cuda' else 'this machine'}), the student succeeds on "
+        f"{summary.success_rate:.0%} of {summary.episodes} held-out episodes (95% CI {low:.0%}-{high:.0%}); the "
+        f"expert it imitates succeeds on {collected.source_success_rate or 1.0:.0%} of its demonstrations. "
+        f"The whole demo took {minutes:.1f} min. Video: {video}; learning curve: {curve}; run: {run}."
     )
-    summary = summarize(results)
-    print(f"[3/3] rendering one episode from {args.camera} at {args.size}×{args.size}")
-    env = EnvConfig(task=args.task, camera=args.camera, size=args.size).make()
-    frames: list = []
-    try:
-        episode = run_episode(env, expert, args.seed, on_step=lambda obs, action, info: frames.append(obs["rgb"][-1]))
-    finally:
-        env.close()
-    video = write_video(out / f"{args.task}_expert_{args.camera}.mp4", frames, fps=args.fps)
-    report = {"task": args.task, **summary.as_dict(), "video": str(video), "video_episode_success": episode.success}
-    (out / "summary.json").write_text(json.dumps(report, indent=2) + "\n")
-    print(
-        f"{args.task} expert: success {summary.success_rate:.2f} over {summary.episodes} episodes; "
-        f"video of seed {args.seed} ({'success' if episode.success else 'failure'}, {len(frames)} frames): {video}"
-    )
+    (out / "summary.md").write_text(paragraph + "\n")
+    (out / "summary.json").write_text(json.dumps({"task": args.task, "demos": collected.kept, "size": args.size,
+                                                  "epochs": trained.epochs, "train_seconds": trained.train_seconds,
+                                                  **summary.as_dict(), "minutes": minutes}, indent=2) + "\n")
+    print(paragraph)
     return 0
 
 
@@ -189,6 +210,54 @@ def _dataset_info(args: argparse.Namespace) -> int:
     for name, problem in info.broken.items():
         print(f"  broken: {name}: {problem}")
     return 1 if info.broken else 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
+
+    options = PolicyOptions(camera=args.camera, frames=args.frames, fusion=args.fusion, touch=not args.no_touch,
+                            proprio=not args.no_proprio, loss=args.loss)
+    config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, device=args.device,
+                         precision=args.precision, augment=args.augment, eval_every=args.eval_every,
+                         eval_episodes=args.eval_episodes, eval_workers=args.workers, eval_seed=args.eval_seed,
+                         seed=args.seed, max_minutes=args.max_minutes, compile=args.compile)
+    result = train_bc(dataset=Path(args.dataset), out=Path(args.out), options=options, config=config,
+                      resume=args.resume)
+    success = "" if result.success_rate is None else f", held-out success {result.success_rate:.2f}"
+    print(f"{result.run}: {result.epochs} epochs, {result.steps} steps in {result.train_seconds:.0f} s of training, "
+          f"train loss {result.train_loss:.3f}{success}")
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from dexvil.evaluate import evaluate_policy, record_video
+    from dexvil.policy import StudentPolicy, read_run_config
+
+    config = read_run_config(Path(args.run))
+    student = StudentPolicy.load(Path(args.run))
+    summary, results = evaluate_policy(config.env, student, args.episodes, seed=args.seed, workers=args.workers,
+                                       progress=not args.json)
+    report = {"run": str(args.run), "task": config.env.task, "seeds": [args.seed, args.seed + args.episodes - 1],
+              **summary.as_dict(), "per_episode": [vars(r) for r in results]}
+    (Path(args.run) / f"eval_seed{args.seed}_n{args.episodes}.json").write_text(json.dumps(report, indent=2) + "\n")
+    if args.video:
+        report["video"] = str(record_video(config.env, student, range(args.seed, args.seed + args.video_episodes),
+                                           Path(args.video)))
+    if args.json:
+        print(json.dumps(report))
+    else:
+        low, high = summary.success_ci95
+        print(f"{args.run} on {config.env.task}: success {summary.success_rate:.2f} (95% CI {low:.2f}-{high:.2f}) "
+              f"over {summary.episodes} held-out episodes, mean return {summary.mean_return:.1f}, "
+              f"{summary.seconds_per_episode:.2f} s/episode" + (f"; video: {report['video']}" if args.video else ""))
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from dexvil.plots import plot_learning_curve
+
+    print(plot_learning_curve(Path(args.run), Path(args.out) if args.out else None))
+    return 0
 
 
 # --------------------------------------------------------------------- parser
@@ -265,14 +334,60 @@ def _parser() -> argparse.ArgumentParser:
     info.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     info.set_defaults(run=_dataset_info)
 
-    demo = commands.add_parser("demo", help="end to end on a small default: expert, evaluation, video")
+    train = commands.add_parser("train", help="train a visuomotor policy (behaviour cloning) on a dataset")
+    train.add_argument("--algo", default="bc", choices=("bc",), help="algorithm (default: bc)")
+    train.add_argument("--dataset", required=True, help="HDF5 dataset of demonstrations")
+    train.add_argument("--out", required=True, help="run folder: config.json, metrics.jsonl, checkpoint/")
+    train.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    train.add_argument("--epochs", type=int, default=20, help="passes over the training split (default: 20)")
+    train.add_argument("--batch-size", type=int, default=128, help="samples per gradient step (default: 128)")
+    train.add_argument("--lr", type=float, default=3e-4, help="Adam learning rate (default: 3e-4)")
+    train.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"), help="default: cuda if present")
+    train.add_argument("--precision", default="auto", choices=("auto", "fp32", "bf16"),
+                       help="auto: bf16 autocast on CUDA, fp32 on CPU (bf16 is slow on CPUs without AMX)")
+    train.add_argument("--augment", default="none", choices=("none", "shift"),
+                       help="shift: random ±4 px image shifts (DrQ); default none, as in the paper")
+    train.add_argument("--eval-every", type=int, default=0, help="roll the student out every E epochs (0: at the end)")
+    train.add_argument("--eval-episodes", type=int, default=0, help="held-out episodes per evaluation (0: none)")
+    train.add_argument("--eval-seed", type=int, default=10000, help="first evaluation seed (default: 10000)")
+    train.add_argument("--workers", type=int, default=1, help="worker processes for evaluation (default: 1)")
+    train.add_argument("--seed", type=int, default=0, help="seed of initialisation and batch order")
+    train.add_argument("--max-minutes", type=float, help="stop after the epoch that crosses this training time")
+    train.add_argument("--camera", help="dataset camera to learn from (default: its first)")
+    train.add_argument("--frames", type=int, default=3, help="frames in the stack (default: 3)")
+    train.add_argument("--fusion", default="late", choices=("late", "early"),
+                       help="late: shared CNN per frame (default); early: frames stacked as channels")
+    train.add_argument("--no-touch", action="store_true", help="do not feed the 21 touch sensors")
+    train.add_argument("--no-proprio", action="store_true", help="do not feed proprioception")
+    train.add_argument("--loss", default="nll", choices=("nll", "mse"),
+                       help="nll: Gaussian NLL with learned log-std (the authors'); mse")
+    train.add_argument("--compile", action="store_true", help="torch.compile the network")
+    train.set_defaults(run=_train)
+
+    evaluate_run = commands.add_parser("eval", help="success rate of a trained run on held-out seeds")
+    evaluate_run.add_argument("run", help="run folder from `dexvil train`")
+    evaluate_run.add_argument("--episodes", type=int, default=100, help="held-out episodes (default: 100)")
+    evaluate_run.add_argument("--workers", type=int, default=1, help="parallel worker processes (default: 1)")
+    evaluate_run.add_argument("--seed", type=int, default=10000, help="first seed (default: 10000, unseen in collection)")
+    evaluate_run.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    evaluate_run.add_argument("--video", help="write an MP4/GIF: the student's camera beside a third-person view")
+    evaluate_run.add_argument("--video-episodes", type=int, default=3, help="episodes in the video (default: 3)")
+    evaluate_run.set_defaults(run=_eval)
+
+    plot = commands.add_parser("plot", help="learning-curve PNG of a run, from its metrics.jsonl")
+    plot.add_argument("run", help="run folder")
+    plot.add_argument("--out", help="PNG path (default: RUN/learning_curve.png)")
+    plot.set_defaults(run=_plot)
+
+    demo = commands.add_parser("demo", help="end to end on a small default: expert, demonstrations, BC, evaluation, video")
     demo.add_argument("--task", default="door", choices=list(TASKS), help="task (default: door)")
-    demo.add_argument("--episodes", type=int, default=10, help="evaluation episodes (default: 10)")
+    demo.add_argument("--demos", type=int, default=100, help="expert demonstrations to collect (default: 100)")
+    demo.add_argument("--size", type=int, default=64, help="camera frame size in pixels (default: 64)")
+    demo.add_argument("--minutes", type=float, default=4.0, help="training time budget in minutes (default: 4)")
+    demo.add_argument("--max-epochs", type=int, default=20, help="at most this many epochs (default: 20)")
+    demo.add_argument("--eval-episodes", type=int, default=50, help="held-out evaluation episodes (default: 50)")
     demo.add_argument("--workers", type=int, default=2, help="parallel worker processes (default: 2)")
-    demo.add_argument("--seed", type=int, default=0, help="first evaluation seed; the video shows this one")
-    demo.add_argument("--camera", default="vil_camera", help="camera of the video (default: vil_camera)")
-    demo.add_argument("--size", type=int, default=128, help="video frame size in pixels (default: 128)")
-    demo.add_argument("--fps", type=int, default=50, help="video frames per second (default: 50, half speed)")
+    demo.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
     demo.add_argument("--out", default="demo", help="output folder (default: demo/)")
     demo.set_defaults(run=_demo)
     return parser

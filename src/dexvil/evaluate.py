@@ -5,10 +5,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
-from dexvil.rollout import EpisodeResult
+from dexvil.rollout import EnvConfig, EpisodeResult, Policy, run_episode, run_episodes
+from dexvil.video import write_video
 
 
 @dataclass(frozen=True)
@@ -46,3 +48,51 @@ def summarize(results: Sequence[EpisodeResult]) -> EvalSummary:
         mean_return=float(np.mean([r.episode_return for r in results])),
         seconds_per_episode=float(np.mean([r.seconds for r in results])),
     )
+
+
+def evaluate_policy(
+    env_config: EnvConfig, policy: Policy, episodes: int, *, seed: int = 10000, workers: int = 1, progress: bool = True
+) -> tuple[EvalSummary, list[EpisodeResult]]:
+    """Roll `policy` out on seeds seed … seed+episodes-1 (held out from collection's 0, 1, …)."""
+    results = run_episodes(env_config, policy, range(seed, seed + episodes), workers=workers, progress=progress,
+                           description="eval")
+    return summarize(results), results
+
+
+def record_video(
+    env_config: EnvConfig, policy: Policy, seeds: Sequence[int], path: Path, *, scale: int = 4,
+    third_person: str = "fixed", fps: int = 50,
+) -> Path:
+    """The student's camera beside a third-person view, episode after episode.
+
+    A bar under the frames is green on steps where the goal is achieved and
+    turns the episode's verdict colour (green success, red failure) for its last
+    half second.
+    """
+    env = env_config.make()
+    frames: list[np.ndarray] = []
+    try:
+        for seed in seeds:
+            episode: list[np.ndarray] = []
+            achieved: list[bool] = []
+
+            def record(obs, action, info) -> None:
+                views = [obs["rgb"][-1], env.render_frame(third_person)]
+                episode.append(np.concatenate([np.kron(v, np.ones((scale, scale, 1), np.uint8)) for v in views], 1))
+                achieved.append(bool(info["success"]))
+
+            result = run_episode(env, policy, seed, on_step=record)
+            verdict = _GREEN if result.success else _RED
+            tail = max(1, fps // 2)
+            for t, frame in enumerate(episode):
+                colour = verdict if t >= len(episode) - tail else (_GREEN if achieved[t] else _GREY)
+                bar = np.broadcast_to(colour, (max(4, frame.shape[0] // 16), frame.shape[1], 3))
+                frames.append(np.concatenate([frame, bar], 0))
+    finally:
+        env.close()
+    return write_video(path, frames, fps=fps)
+
+
+_GREEN = np.array([40, 200, 60], np.uint8)
+_RED = np.array([220, 40, 40], np.uint8)
+_GREY = np.array([90, 90, 90], np.uint8)

@@ -1,0 +1,302 @@
+"""Behaviour cloning of the visuomotor policy on a demonstration dataset.
+
+Batches are gathered from the in-memory (or device-resident) uint8 dataset by
+index, no DataLoader. Every epoch ends with a validation loss, a checkpoint and
+a line of metrics.jsonl; every `eval_every` epochs the student is rolled out on
+held-out seeds in parallel workers. `resume=True` continues from the checkpoint.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from dexvil.data.dataset import DemoDataset
+from dexvil.data.hdf5 import DatasetError, open_hdf5, read_env_args
+from dexvil.errors import DexvilError
+from dexvil.evaluate import summarize
+from dexvil.models import ModelConfig, VisuomotorPolicy
+from dexvil.policy import (
+    CheckpointError,
+    RunConfig,
+    StudentPolicy,
+    load_model,
+    load_training_state,
+    read_run_config,
+    save_checkpoint,
+    write_run_config,
+)
+from dexvil.rollout import EnvConfig, run_episodes
+from dexvil.tasks import get_task
+
+AUGMENTATIONS = ("none", "shift")
+PRECISIONS = ("auto", "fp32", "bf16")
+
+
+class TrainingDiverged(DexvilError):
+    """The loss stopped being finite."""
+
+
+@dataclass(frozen=True)
+class PolicyOptions:
+    """What the student sees and how it is built (the CLI's model flags)."""
+
+    camera: str | None = None
+    """Dataset camera to learn from (default: its first)."""
+    frames: int = 3
+    fusion: str = "late"
+    touch: bool = True
+    proprio: bool = True
+    loss: str = "nll"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    epochs: int = 20
+    batch_size: int = 128
+    lr: float = 3e-4
+    device: str = "auto"
+    precision: str = "auto"
+    """auto: bf16 autocast on CUDA, fp32 on CPU (bf16 is 8× slower on CPUs without AMX/AVX512-BF16)."""
+    augment: str = "none"
+    """shift: random ±4 px shifts of each sample's frames (DrQ); off by default, as in the paper."""
+    eval_every: int = 0
+    """Roll out the student every this many epochs (0: only after the last)."""
+    eval_episodes: int = 0
+    eval_workers: int = 1
+    eval_seed: int = 10000
+    seed: int = 0
+    max_minutes: float | None = None
+    """Stop after the epoch that crosses this much training time."""
+    compile: bool = False
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    run: Path
+    epochs: int
+    steps: int
+    train_loss: float
+    valid_loss: float | None
+    success_rate: float | None
+    train_seconds: float
+
+
+def resolve_device(device: str) -> torch.device:
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if device == "cuda" and not torch.cuda.is_available():
+        raise ValueError("--device cuda was asked for, but PyTorch sees no CUDA GPU here: use --device cpu or auto.")
+    return torch.device(device)
+
+
+def random_shift(rgb: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
+    """Shift each sample's frames by the same random (dy, dx) in [-pad, pad], replicating edges."""
+    batch, _, height, width, _ = rgb.shape
+    dy = torch.randint(-pad, pad + 1, (batch, 1), generator=generator).to(rgb.device)
+    dx = torch.randint(-pad, pad + 1, (batch, 1), generator=generator).to(rgb.device)
+    rows = (torch.arange(height, device=rgb.device)[None] + dy).clamp(0, height - 1)
+    cols = (torch.arange(width, device=rgb.device)[None] + dx).clamp(0, width - 1)
+    index = torch.arange(batch, device=rgb.device)[:, None, None]
+    moved = rgb.permute(0, 2, 3, 1, 4)[index, rows[:, :, None], cols[:, None, :]]  # (B, H, W, K, 3)
+    return moved.permute(0, 3, 1, 2, 4)
+
+
+def train_bc(
+    *,
+    dataset: Path,
+    out: Path,
+    options: PolicyOptions = PolicyOptions(),
+    config: TrainConfig = TrainConfig(),
+    resume: bool = False,
+    progress: bool = True,
+    on_epoch: Callable[[dict], None] | None = None,
+) -> TrainResult:
+    """Train (or resume) a BC run in `out` on `dataset`; returns the final metrics."""
+    _check(config)
+    out = Path(out)
+    device = resolve_device(config.device)
+    if device.type == "cpu":
+        torch.set_num_threads(os.cpu_count() or 1)
+    with open_hdf5(dataset) as file:
+        env_args = read_env_args(file)
+    run_config = _run_config(out, env_args, options, config, resume)
+    train_data = DemoDataset(dataset, frames=run_config.model.frames, split="train", camera=run_config.env.camera,
+                             touch=run_config.env.touch, device=device)
+    valid_data = _optional_split(dataset, run_config, device)
+
+    torch.manual_seed(config.seed)
+    if resume:
+        _, model = load_model(out, device)
+        optimizer_state, trainer = load_training_state(out)
+    else:
+        model = VisuomotorPolicy(run_config.model).to(device)
+        model.set_stats(train_data.stats)
+        optimizer_state, trainer = None, {"epoch": 0, "step": 0, "train_seconds": 0.0}
+        write_run_config(out, run_config)
+        (out / "metrics.jsonl").unlink(missing_ok=True)
+    model = model.to(memory_format=torch.channels_last)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
+    if optimizer_state is not None:
+        optimizer.load_state_dict(optimizer_state)
+        torch.set_rng_state(trainer["rng"])
+    forward = torch.compile(model) if config.compile else model
+    autocast = _autocast(device, config.precision)
+    generator = torch.Generator().manual_seed(config.seed + trainer["epoch"])
+
+    epoch, step, train_seconds = trainer["epoch"], trainer["step"], trainer["train_seconds"]
+    last: dict = {}
+    try:
+        while epoch < config.epochs and not (config.max_minutes and train_seconds >= 60 * config.max_minutes):
+            start = time.perf_counter()
+            model.train()
+            order = torch.randperm(len(train_data), generator=generator)
+            batches = [order[i : i + config.batch_size] for i in range(0, len(order), config.batch_size)]
+            losses = []
+            bar = tqdm(batches, desc=f"epoch {epoch + 1}/{config.epochs}", unit="batch", disable=not progress,
+                       dynamic_ncols=True, leave=False)
+            for indices in bar:
+                batch = train_data.batch(indices)
+                rgb = random_shift(batch["rgb"], 4, generator) if config.augment == "shift" else batch["rgb"]
+                with autocast():
+                    mean = forward(rgb, batch["proprio"], batch.get("touch"))
+                loss = model.loss(mean, batch["action"])
+                if not torch.isfinite(loss):
+                    raise TrainingDiverged(
+                        f"The loss became {loss.item()} at epoch {epoch + 1}, step {step}; the last checkpoint "
+                        f"(epoch {epoch}) in {out} is intact. Lower --lr, or check the dataset with `dexvil dataset info`."
+                    )
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+                step += 1
+                losses.append(loss.item())
+                bar.set_postfix(loss=f"{losses[-1]:.3f}")
+            bar.close()
+            train_seconds += time.perf_counter() - start
+            epoch += 1
+            last = {"epoch": epoch, "step": step, "samples": step * config.batch_size,
+                    "train_loss": float(np.mean(losses)), "valid_loss": _valid_loss(model, valid_data, config, autocast),
+                    "train_seconds": train_seconds}
+            final = epoch >= config.epochs or bool(config.max_minutes and train_seconds >= 60 * config.max_minutes)
+            if config.eval_episodes and ((config.eval_every and epoch % config.eval_every == 0) or final):
+                last["success_rate"] = evaluate_model(model, run_config.env, config.eval_episodes, config.eval_seed,
+                                                      config.eval_workers)
+            save_checkpoint(out, model, optimizer, {"epoch": epoch, "step": step, "train_seconds": train_seconds,
+                                                    "rng": torch.get_rng_state()})
+            with (out / "metrics.jsonl").open("a") as metrics:
+                metrics.write(json.dumps(last) + "\n")
+            if on_epoch is not None:
+                on_epoch(last)
+            if progress:
+                tqdm.write(_describe(last, config.epochs))
+    except KeyboardInterrupt:
+        raise KeyboardInterrupt(
+            f"interrupted: the last checkpoint (epoch {epoch}) is in {out}; rerun with --resume to continue."
+        ) from None
+    if not last:
+        last = _last_metrics(out)
+    return TrainResult(run=out, epochs=epoch, steps=step, train_loss=last.get("train_loss", math.nan),
+                       valid_loss=last.get("valid_loss"), success_rate=last.get("success_rate"),
+                       train_seconds=train_seconds)
+
+
+def evaluate_model(model: VisuomotorPolicy, env: EnvConfig, episodes: int, seed: int, workers: int) -> float:
+    """Success rate of the student (its mean action) on seeds seed … seed+episodes-1."""
+    student = StudentPolicy(_cpu_copy(model))
+    results = run_episodes(env, student, range(seed, seed + episodes), workers=workers, progress=False)
+    return summarize(results).success_rate
+
+
+def _cpu_copy(model: VisuomotorPolicy) -> VisuomotorPolicy:
+    copy = VisuomotorPolicy(model.config)
+    copy.load_state_dict({k: v.detach().float().cpu() for k, v in model.state_dict().items()})
+    return copy
+
+
+@torch.no_grad()
+def _valid_loss(model: VisuomotorPolicy, data: DemoDataset | None, config: TrainConfig, autocast) -> float | None:
+    if data is None:
+        return None
+    model.eval()
+    total, count = 0.0, 0
+    for start in range(0, len(data), 4 * config.batch_size):
+        indices = torch.arange(start, min(start + 4 * config.batch_size, len(data)))
+        batch = data.batch(indices)
+        with autocast():
+            mean = model(batch["rgb"], batch["proprio"], batch.get("touch"))
+        total += model.loss(mean, batch["action"]).item() * len(indices)
+        count += len(indices)
+    return total / count
+
+
+def _optional_split(dataset: Path, run_config: RunConfig, device: torch.device) -> DemoDataset | None:
+    try:
+        return DemoDataset(dataset, frames=run_config.model.frames, split="valid", camera=run_config.env.camera,
+                           touch=run_config.env.touch, device=device)
+    except DatasetError:
+        return None  # fewer than 10 episodes: no validation split
+
+
+def _run_config(out: Path, env_args: dict, options: PolicyOptions, config: TrainConfig, resume: bool) -> RunConfig:
+    if resume:
+        existing = read_run_config(out)
+        if existing.dataset_env_args != env_args:
+            raise CheckpointError(
+                f"{out} was trained on a dataset with {existing.dataset_env_args}, but this one has {env_args}: "
+                "resume with the run's own dataset, or train a new run."
+            )
+        return replace(existing, train=asdict(config))
+    if (out / "config.json").exists():
+        raise CheckpointError(f"{out} already holds a run: pass --resume to continue it, or choose another --out.")
+    camera = options.camera or env_args["cameras"][0]
+    if camera not in env_args["cameras"]:
+        raise DatasetError(f"The dataset has no {camera!r} images: it holds {', '.join(env_args['cameras'])}.")
+    spec = get_task(env_args["task"])
+    model = ModelConfig(image_size=env_args["size"], proprio_dim=spec.proprio_dim, touch_dim=len(spec.touch_sensors),
+                        action_dim=spec.action_dim, frames=options.frames, fusion=options.fusion,
+                        use_proprio=options.proprio, use_touch=options.touch, loss=options.loss)
+    env = EnvConfig(task=spec.name, camera=camera, size=env_args["size"], frames=options.frames,
+                    touch="binary" if options.touch else "off", quality=env_args["quality"])
+    return RunConfig(model=model, env=env, dataset_env_args=env_args, train=asdict(config))
+
+
+def _autocast(device: torch.device, precision: str):
+    use_bf16 = precision == "bf16" or (precision == "auto" and device.type == "cuda")
+    if not use_bf16:
+        return contextlib.nullcontext
+    return lambda: torch.autocast(device.type, dtype=torch.bfloat16)
+
+
+def _last_metrics(out: Path) -> dict:
+    path = out / "metrics.jsonl"
+    lines = path.read_text().splitlines() if path.is_file() else []
+    return json.loads(lines[-1]) if lines else {}
+
+
+def _describe(metrics: dict, epochs: int) -> str:
+    text = f"epoch {metrics['epoch']}/{epochs}: train loss {metrics['train_loss']:.3f}"
+    if metrics.get("valid_loss") is not None:
+        text += f", valid loss {metrics['valid_loss']:.3f}"
+    if "success_rate" in metrics:
+        text += f", success {metrics['success_rate']:.2f}"
+    return text + f" ({metrics['train_seconds']:.0f} s of training)"
+
+
+def _check(config: TrainConfig) -> None:
+    if config.augment not in AUGMENTATIONS:
+        raise ValueError(f"Unknown augmentation {config.augment!r}: choose one of {', '.join(AUGMENTATIONS)}.")
+    if config.precision not in PRECISIONS:
+        raise ValueError(f"Unknown precision {config.precision!r}: choose one of {', '.join(PRECISIONS)}.")
+    if config.epochs < 1 or config.batch_size < 1 or not config.lr > 0:
+        raise ValueError("epochs and batch size must be at least 1, and the learning rate positive.")

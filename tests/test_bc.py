@@ -1,0 +1,96 @@
+"""Behaviour cloning, checkpoints, resume, evaluation and plots, on a real tiny dataset."""
+
+import json
+
+import h5py
+import pytest
+import torch
+
+from dexvil.algos.bc import PolicyOptions, TrainConfig, TrainingDiverged, train_bc
+from dexvil.cli import main
+from dexvil.collect import CollectConfig, collect
+from dexvil.policy import CheckpointError, StudentPolicy, load_model, read_run_config
+
+TINY = TrainConfig(epochs=2, batch_size=64, eval_episodes=2, eval_workers=2)
+
+
+@pytest.fixture(scope="module")
+def trained_run(door_dataset, tmp_path_factory):
+    run = tmp_path_factory.mktemp("runs") / "bc"
+    result = train_bc(dataset=door_dataset, out=run, config=TINY, progress=False)
+    assert result.epochs == 2 and result.steps == 2 * 10 and result.success_rate is not None
+    return run
+
+
+def test_run_folder_layout_and_metrics(trained_run, door_dataset):
+    config = read_run_config(trained_run)
+    assert config.env.task == "door" and config.env.camera == "vil_camera" and config.env.frames == 3
+    assert config.model.image_size == 32 and config.model.use_touch and config.model.loss == "nll"
+    assert {p.name for p in (trained_run / "checkpoint").iterdir()} == {"model.safetensors", "optimizer.pt", "trainer.pt"}
+    lines = [json.loads(line) for line in (trained_run / "metrics.jsonl").read_text().splitlines()]
+    assert [m["epoch"] for m in lines] == [1, 2] and lines[-1]["samples"] == 20 * 64
+    assert lines[1]["train_loss"] < lines[0]["train_loss"]
+    assert "success_rate" in lines[-1] and "success_rate" not in lines[0]
+    _, model = load_model(trained_run)
+    with h5py.File(door_dataset) as file:
+        stats = file["stats/action_std"][()]
+    assert torch.allclose(model.action_std, torch.as_tensor(stats).clamp_min(1e-3))
+
+
+def test_resume_continues_the_same_run(trained_run, door_dataset, tmp_path):
+    run = tmp_path / "resumed"
+    train_bc(dataset=door_dataset, out=run, config=TrainConfig(epochs=1, batch_size=64), progress=False)
+    with pytest.raises(CheckpointError, match="already holds a run: pass --resume"):
+        train_bc(dataset=door_dataset, out=run, config=TrainConfig(epochs=1, batch_size=64), progress=False)
+    result = train_bc(dataset=door_dataset, out=run, config=TrainConfig(epochs=3, batch_size=64), resume=True,
+                      progress=False)
+    assert (result.epochs, result.steps) == (3, 30)
+    assert [json.loads(line)["epoch"] for line in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2, 3]
+
+
+def test_mismatched_dataset_is_refused(trained_run, tmp_path):
+    pen = tmp_path / "pen.hdf5"
+    collect(CollectConfig(task="pen", episodes=1, out=pen, size=32), progress=False)
+    with pytest.raises(CheckpointError, match="was trained on a dataset with .*'door'.*but this one has .*'pen'"):
+        train_bc(dataset=pen, out=trained_run, config=TINY, resume=True, progress=False)
+
+
+def test_nan_loss_stops_with_the_checkpoint_intact(door_dataset, tmp_path):
+    run = tmp_path / "diverged"
+    train_bc(dataset=door_dataset, out=run, config=TrainConfig(epochs=1, batch_size=64), progress=False)
+    before = (run / "checkpoint" / "model.safetensors").read_bytes()
+    with pytest.raises(TrainingDiverged, match=r"loss became (nan|inf) .* the last checkpoint \(epoch 1\)"):
+        train_bc(dataset=door_dataset, out=run, config=TrainConfig(epochs=3, batch_size=64, lr=1e12), resume=True,
+                 progress=False)
+    assert (run / "checkpoint" / "model.safetensors").read_bytes() == before
+
+
+def test_options_reach_the_model(door_dataset, tmp_path):
+    run = tmp_path / "options"
+    options = PolicyOptions(camera="fixed", frames=2, fusion="early", touch=False, loss="mse")
+    train_bc(dataset=door_dataset, out=run, options=options,
+             config=TrainConfig(epochs=1, batch_size=64, augment="shift"), progress=False)
+    config = read_run_config(run)
+    assert (config.env.camera, config.env.frames, config.env.touch) == ("fixed", 2, "off")
+    assert (config.model.fusion, config.model.use_touch, config.model.loss) == ("early", False, "mse")
+    student = StudentPolicy.load(run)
+    env = config.env.make()
+    obs, info = env.reset(seed=0)
+    assert "touch" not in obs and student.act({**obs, "state": info["state"]}).shape == (28,)
+
+
+def test_cli_train_eval_video_and_plot(door_dataset, tmp_path, capsys):
+    run = tmp_path / "cli"
+    assert main(["train", "--dataset", str(door_dataset), "--out", str(run), "--epochs", "1", "--batch-size", "64",
+                 "--eval-episodes", "1"]) == 0
+    assert "1 epochs, 10 steps" in capsys.readouterr().out
+    video = tmp_path / "student.mp4"
+    assert main(["eval", str(run), "--episodes", "2", "--workers", "2", "--json", "--video", str(video),
+                 "--video-episodes", "1"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["episodes"] == 2 and report["seeds"] == [10000, 10001] and len(report["per_episode"]) == 2
+    assert video.stat().st_size > 1000 and (run / "eval_seed10000_n2.json").is_file()
+    assert main(["plot", str(run)]) == 0
+    assert (run / "learning_curve.png").stat().st_size > 1000
+    assert main(["eval", str(tmp_path / "nothing")]) == 2
+    assert "is not a dexvil run" in capsys.readouterr().err

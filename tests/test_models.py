@@ -1,0 +1,77 @@
+"""The visuomotor network: shapes for any image size, fusion modes, inputs, loss."""
+
+import pytest
+import torch
+
+from dexvil.algos.bc import random_shift
+from dexvil.models import ModelConfig, VisuomotorPolicy
+
+
+def _inputs(batch, frames, size, seed=0):
+    generator = torch.Generator().manual_seed(seed)
+    rgb = torch.randint(0, 256, (batch, frames, size, size, 3), dtype=torch.uint8, generator=generator)
+    return rgb, torch.randn(batch, 59, generator=generator), torch.randint(0, 2, (batch, 21), generator=generator).float()
+
+
+@pytest.mark.parametrize("size", [32, 48, 64, 128])
+@pytest.mark.parametrize("fusion", ["late", "early"])
+def test_any_image_size_and_fusion(size, fusion):
+    model = VisuomotorPolicy(ModelConfig(image_size=size, proprio_dim=59, touch_dim=21, action_dim=28, fusion=fusion))
+    assert model(*_inputs(2, 3, size)).shape == (2, 28)
+    per_frame = (size // 8) ** 2 * 32  # three 2× poolings, 32 maps in the last conv
+    assert model.features[2].in_features == per_frame * (3 if fusion == "late" else 1)
+    assert model.encoder[0].in_channels == (3 if fusion == "late" else 9)
+
+
+def test_the_papers_layers():
+    model = VisuomotorPolicy(ModelConfig(image_size=128, proprio_dim=59, touch_dim=21, action_dim=28))
+    convs = [m for m in model.encoder if isinstance(m, torch.nn.Conv2d)]
+    assert [c.out_channels for c in convs] == [16, 32, 32, 32] and all(c.kernel_size == (3, 3) for c in convs)
+    assert sum(isinstance(m, torch.nn.BatchNorm2d) for m in model.encoder) == 4
+    assert sum(isinstance(m, torch.nn.MaxPool2d) for m in model.encoder) == 3
+    assert model.features[2].out_features == 200 and model.head[0].out_features == 128 + 59 + 21
+
+
+def test_without_touch_or_proprio_the_inputs_are_not_read():
+    config = ModelConfig(image_size=32, proprio_dim=59, touch_dim=21, action_dim=28, use_touch=False, use_proprio=False)
+    model = VisuomotorPolicy(config).eval()
+    rgb, _, _ = _inputs(2, 3, 32)
+    assert model(rgb).shape == (2, 28)
+    assert model.head[0].in_features == 200
+
+
+def test_normalisation_and_loss_learn_a_fixed_batch():
+    model = VisuomotorPolicy(ModelConfig(image_size=32, proprio_dim=59, touch_dim=21, action_dim=28))
+    model.set_stats({"proprio_mean": torch.full((59,), 2.0), "proprio_std": torch.zeros(59),
+                     "action_mean": torch.full((28,), 0.5), "action_std": torch.full((28,), 0.1)})
+    assert torch.all(model.proprio_std == 1e-3), "a joint that never moves does not divide by zero"
+    assert torch.allclose(model.unnormalise_action(model.normalise_action(torch.ones(28))), torch.ones(28))
+    rgb, proprio, touch = _inputs(16, 3, 32)
+    action = 0.5 + 0.1 * torch.randn(16, 28, generator=torch.Generator().manual_seed(1))
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    losses = []
+    for _ in range(30):
+        loss = model.loss(model(rgb, proprio + 2.0, touch), action)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    assert losses[-1] < losses[0] - 1.0
+    mse = VisuomotorPolicy(ModelConfig(image_size=32, proprio_dim=59, touch_dim=21, action_dim=28, loss="mse"))
+    assert mse.loss(torch.zeros(2, 28), mse.action_mean.expand(2, 28)).item() == 0.0
+
+
+def test_bad_options_are_clear():
+    with pytest.raises(ValueError, match="Unknown fusion 'middle'"):
+        ModelConfig(image_size=32, proprio_dim=1, touch_dim=1, action_dim=1, fusion="middle")
+    with pytest.raises(ValueError, match="Unknown loss"):
+        ModelConfig(image_size=32, proprio_dim=1, touch_dim=1, action_dim=1, loss="l1")
+
+
+def test_random_shift_moves_all_frames_of_a_sample_together():
+    rgb = torch.arange(2 * 3 * 8 * 8 * 3, dtype=torch.int64).reshape(2, 3, 8, 8, 3).to(torch.uint8)
+    rgb[:, 1] = rgb[:, 0]
+    shifted = random_shift(rgb, 4, torch.Generator().manual_seed(0))
+    assert shifted.shape == rgb.shape and shifted.dtype == torch.uint8
+    assert torch.equal(shifted[:, 0], shifted[:, 1]), "the same shift for every frame of a sample"
+    assert not torch.equal(shifted, rgb)
