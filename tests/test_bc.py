@@ -1,6 +1,7 @@
 """Behaviour cloning, checkpoints, resume, evaluation and plots, on a real tiny dataset."""
 
 import json
+import shutil
 
 import h5py
 import pytest
@@ -59,9 +60,12 @@ def test_nan_loss_stops_with_the_checkpoint_intact(door_dataset, tmp_path):
     run = tmp_path / "diverged"
     train_bc(dataset=door_dataset, out=run, config=TrainConfig(epochs=1, batch_size=64), progress=False)
     before = (run / "checkpoint" / "model.safetensors").read_bytes()
-    with pytest.raises(TrainingDiverged, match=r"loss became (nan|inf) .* the last checkpoint \(epoch 1\)"):
-        train_bc(dataset=door_dataset, out=run, config=TrainConfig(epochs=3, batch_size=64, lr=1e12), resume=True,
-                 progress=False)
+    poisoned = tmp_path / "poisoned.hdf5"
+    shutil.copy(door_dataset, poisoned)
+    with h5py.File(poisoned, "a") as file:
+        file["data/demo_1/actions"][7, 3] = float("nan")
+    with pytest.raises(TrainingDiverged, match=r"loss became nan at epoch 2, .* the last checkpoint \(epoch 1\)"):
+        train_bc(dataset=poisoned, out=run, config=TrainConfig(epochs=3, batch_size=64), resume=True, progress=False)
     assert (run / "checkpoint" / "model.safetensors").read_bytes() == before
 
 

@@ -57,13 +57,16 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     assert "invalid choice: 'drawer'" in capsys.readouterr().err
 
 
-def test_demo_writes_video_and_summary(tmp_path, capsys):
+def test_demo_runs_the_pipeline_end_to_end(tmp_path, capsys):
     out = tmp_path / "demo"
-    assert main(["demo", "--episodes", "2", "--workers", "1", "--size", "32", "--out", str(out)]) == 0
+    assert main(["demo", "--demos", "2", "--size", "32", "--epochs", "1", "--eval-episodes", "2", "--workers", "1",
+                 "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["episodes"] == 2 and summary["success_rate"] == 1.0 and summary["video_episode_success"]
-    frames = imageio.mimread(summary["video"], memtest=False)
-    assert len(frames) == 200 and frames[0].shape == (32, 32, 3)
+    assert summary["demos"] == 2 and summary["episodes"] == 2 and summary["epochs"] == 1
+    assert "learned by behaviour cloning from 2 expert demonstrations" in (out / "summary.md").read_text()
+    frames = imageio.mimread(out / "door_student.mp4", memtest=False)
+    assert len(frames) == 3 * 200 and frames[0].shape[1] == 2 * 4 * 32
+    assert (out / "learning_curve.png").stat().st_size > 1000 and (out / "door_32px.hdf5").is_file()
 
 
 def test_python_dash_m_and_help():

@@ -24,11 +24,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.gl:
         os.environ["MUJOCO_GL"] = args.gl
-    if not hasattr(args, "run"):
+    if not hasattr(args, "handler"):
         parser.print_help()
         return 2
     try:
-        return args.run(args) or 0
+        return args.handler(args) or 0
     except KeyboardInterrupt as interrupt:
         print(f"dexvil: {interrupt or 'interrupted.'}", file=sys.stderr)
         return 130
@@ -129,8 +129,8 @@ def _demo(args: argparse.Namespace) -> int:
                                       workers=args.workers))
     run = out / "bc_run"
     shutil.rmtree(run, ignore_errors=True)
-    print(f"[3/5] behaviour cloning (the paper's network, 3 frames, touch + proprio) for up to {args.minutes} min")
-    trained = train_bc(dataset=dataset, out=run, config=TrainConfig(epochs=args.max_epochs, max_minutes=args.minutes,
+    print(f"[3/5] behaviour cloning (the paper's network, 3 frames, touch + proprio), {args.epochs} epochs")
+    trained = train_bc(dataset=dataset, out=run, config=TrainConfig(epochs=args.epochs, max_minutes=args.minutes,
                                                                     seed=args.seed))
     print(f"[4/5] evaluating the student on {args.eval_episodes} held-out episodes (seeds 10000+)")
     config = read_run_config(run)
@@ -272,20 +272,20 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(title="commands", metavar="COMMAND")
 
     tasks = commands.add_parser("tasks", help="list the tasks, horizons, success rules and cameras")
-    tasks.set_defaults(run=_tasks)
+    tasks.set_defaults(handler=_tasks)
 
     experts = commands.add_parser("experts", help="fetch, import and evaluate the compact-state experts")
     experts_commands = experts.add_subparsers(title="experts commands", metavar="COMMAND")
 
     listing = experts_commands.add_parser("list", help="the manifest of published experts and what is cached")
-    listing.set_defaults(run=_experts_list)
+    listing.set_defaults(handler=_experts_list)
 
     fetch = experts_commands.add_parser("fetch", help="download, verify (sha256) and convert experts to safetensors")
     fetch.add_argument("--task", action="append", choices=list(TASKS), help="task to fetch (repeatable; default: all)")
     _variant_argument(fetch)
     _source_argument(fetch)
     fetch.add_argument("--force", action="store_true", help="fetch again even if a valid copy is cached")
-    fetch.set_defaults(run=_experts_fetch)
+    fetch.set_defaults(handler=_experts_fetch)
 
     importer = experts_commands.add_parser("import", help="convert a local mjrl policy pickle (read safely)")
     importer.add_argument("file", type=Path, help="the .pickle file")
@@ -294,7 +294,7 @@ def _parser() -> argparse.ArgumentParser:
         "--variant", help="name to store it under (default: its manifest variant, or 'custom' with --trust)"
     )
     importer.add_argument("--trust", action="store_true", help="accept a file whose sha256 is not in the manifest")
-    importer.set_defaults(run=_experts_import)
+    importer.set_defaults(handler=_experts_import)
 
     evaluate = experts_commands.add_parser("eval", help="success rate of an expert (no rendering)")
     evaluate.add_argument("--task", required=True, choices=list(TASKS), help="task to evaluate on")
@@ -305,7 +305,7 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--seed", type=int, default=0, help="seed of the first episode; episode i uses seed+i")
     evaluate.add_argument("--horizon", type=int, help="episode length in steps (default: the task's)")
     evaluate.add_argument("--json", action="store_true", help="print one JSON object instead of text")
-    evaluate.set_defaults(run=_experts_eval)
+    evaluate.set_defaults(handler=_experts_eval)
 
     collect = commands.add_parser("collect", help="expert demonstrations into an HDF5 dataset (parallel, resumable)")
     collect.add_argument("--task", required=True, choices=list(TASKS), help="task to collect")
@@ -318,21 +318,21 @@ def _parser() -> argparse.ArgumentParser:
                          help="std of Gaussian noise added to executed actions, in [-1, 1] units (labels stay clean)")
     collect.add_argument("--only-success", action="store_true", help="keep only episodes the expert solved")
     _variant_argument(collect)
-    collect.set_defaults(run=_collect)
+    collect.set_defaults(handler=_collect)
 
     render = commands.add_parser("render", help="re-render a dataset's sim states from other cameras or sizes")
     render.add_argument("--dataset", required=True, help="HDF5 dataset to read")
     render.add_argument("--out", required=True, help="HDF5 file to write (an existing one is resumed)")
     _camera_argument(render, "camera to render (repeatable)", required=True)
     _image_arguments(render)
-    render.set_defaults(run=_render)
+    render.set_defaults(handler=_render)
 
     dataset = commands.add_parser("dataset", help="inspect datasets")
     dataset_commands = dataset.add_subparsers(title="dataset commands", metavar="COMMAND")
     info = dataset_commands.add_parser("info", help="episodes, frames, success, cameras, bytes per frame, broken episodes")
     info.add_argument("path", help="HDF5 dataset")
     info.add_argument("--json", action="store_true", help="print one JSON object instead of text")
-    info.set_defaults(run=_dataset_info)
+    info.set_defaults(handler=_dataset_info)
 
     train = commands.add_parser("train", help="train a visuomotor policy (behaviour cloning) on a dataset")
     train.add_argument("--algo", default="bc", choices=("bc",), help="algorithm (default: bc)")
@@ -362,7 +362,7 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--loss", default="nll", choices=("nll", "mse"),
                        help="nll: Gaussian NLL with learned log-std (the authors'); mse")
     train.add_argument("--compile", action="store_true", help="torch.compile the network")
-    train.set_defaults(run=_train)
+    train.set_defaults(handler=_train)
 
     evaluate_run = commands.add_parser("eval", help="success rate of a trained run on held-out seeds")
     evaluate_run.add_argument("run", help="run folder from `dexvil train`")
@@ -372,24 +372,24 @@ def _parser() -> argparse.ArgumentParser:
     evaluate_run.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     evaluate_run.add_argument("--video", help="write an MP4/GIF: the student's camera beside a third-person view")
     evaluate_run.add_argument("--video-episodes", type=int, default=3, help="episodes in the video (default: 3)")
-    evaluate_run.set_defaults(run=_eval)
+    evaluate_run.set_defaults(handler=_eval)
 
     plot = commands.add_parser("plot", help="learning-curve PNG of a run, from its metrics.jsonl")
     plot.add_argument("run", help="run folder")
     plot.add_argument("--out", help="PNG path (default: RUN/learning_curve.png)")
-    plot.set_defaults(run=_plot)
+    plot.set_defaults(handler=_plot)
 
     demo = commands.add_parser("demo", help="end to end on a small default: expert, demonstrations, BC, evaluation, video")
     demo.add_argument("--task", default="door", choices=list(TASKS), help="task (default: door)")
     demo.add_argument("--demos", type=int, default=100, help="expert demonstrations to collect (default: 100)")
     demo.add_argument("--size", type=int, default=64, help="camera frame size in pixels (default: 64)")
-    demo.add_argument("--minutes", type=float, default=4.0, help="training time budget in minutes (default: 4)")
-    demo.add_argument("--max-epochs", type=int, default=20, help="at most this many epochs (default: 20)")
+    demo.add_argument("--epochs", type=int, default=2, help="training epochs (default: 2, ~100 s each on 2 cores)")
+    demo.add_argument("--minutes", type=float, help="stop training after the epoch that crosses this many minutes")
     demo.add_argument("--eval-episodes", type=int, default=50, help="held-out evaluation episodes (default: 50)")
     demo.add_argument("--workers", type=int, default=2, help="parallel worker processes (default: 2)")
     demo.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
     demo.add_argument("--out", default="demo", help="output folder (default: demo/)")
-    demo.set_defaults(run=_demo)
+    demo.set_defaults(handler=_demo)
     return parser
 
 

@@ -190,8 +190,10 @@ def train_bc(
                     "train_seconds": train_seconds}
             final = epoch >= config.epochs or bool(config.max_minutes and train_seconds >= 60 * config.max_minutes)
             if config.eval_episodes and ((config.eval_every and epoch % config.eval_every == 0) or final):
+                eval_start = time.perf_counter()
                 last["success_rate"] = evaluate_model(model, run_config.env, config.eval_episodes, config.eval_seed,
                                                       config.eval_workers)
+                last["eval_seconds"] = time.perf_counter() - eval_start
             save_checkpoint(out, model, optimizer, {"epoch": epoch, "step": step, "train_seconds": train_seconds,
                                                     "rng": torch.get_rng_state()})
             with (out / "metrics.jsonl").open("a") as metrics:
