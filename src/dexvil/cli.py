@@ -113,7 +113,7 @@ def _demo(args: argparse.Namespace) -> int:
 
     from dexvil.algos.bc import TrainConfig, train_bc
     from dexvil.collect import CollectConfig, collect
-    from dexvil.evaluate import evaluate_policy, record_video
+    from dexvil.evaluate import record_video
     from dexvil.experts import load_expert
     from dexvil.plots import plot_learning_curve
     from dexvil.policy import StudentPolicy, read_run_config
@@ -129,35 +129,33 @@ def _demo(args: argparse.Namespace) -> int:
                                       workers=args.workers))
     run = out / "bc_run"
     shutil.rmtree(run, ignore_errors=True)
-    print(f"[3/5] behaviour cloning (the paper's network, 3 frames, touch + proprio), {args.epochs} epochs")
-    trained = train_bc(dataset=dataset, out=run, config=TrainConfig(epochs=args.epochs, max_minutes=args.minutes,
-                                                                    seed=args.seed))
-    print(f"[4/5] evaluating the student on {args.eval_episodes} held-out episodes (seeds 10000+)")
+    print(f"[3/5] behaviour cloning (the paper's network, 3 frames, touch + proprio), {args.epochs} epochs, "
+          f"then the student on {args.eval_episodes} held-out episodes (seeds 10000+)")
+    trained = train_bc(dataset=dataset, out=run, config=TrainConfig(
+        epochs=args.epochs, max_minutes=args.minutes, seed=args.seed, eval_episodes=args.eval_episodes,
+        eval_workers=args.workers))
+    print("[4/5] writing the video and the learning curve")
     config = read_run_config(run)
     student = StudentPolicy.load(run)
-    summary, _ = evaluate_policy(config.env, student, args.eval_episodes, seed=10000, workers=args.workers)
-    with (run / "metrics.jsonl").open("a") as metrics:  # the curve's last point: held-out success
-        last = json.loads((run / "metrics.jsonl").read_text().splitlines()[-1])
-        metrics.write(json.dumps({**last, "success_rate": summary.success_rate}) + "\n")
-    print("[5/5] writing the video and the learning curve")
     video = record_video(config.env, student, range(10000, 10000 + 3), out / f"{args.task}_student.mp4")
     curve = plot_learning_curve(run, out / "learning_curve.png")
-    low, high = summary.success_ci95
+    low, high = trained.success_ci95
     minutes = (time.perf_counter() - start) / 60
     paragraph = (
         f"dexvil demo: a visuomotor policy for {args.task} learned by behaviour cloning from "
         f"{collected.kept} expert demonstrations ({args.size}×{args.size} vil_camera frames, 3-frame stacks, "
         f"proprioception and binary touch). After {trained.epochs} epochs ({trained.train_seconds / 60:.1f} min of "
         f"training on {'the GPU' if config.train.get('device') == 'cuda' else 'this machine'}), the student succeeds on "
-        f"{summary.success_rate:.0%} of {summary.episodes} held-out episodes (95% CI {low:.0%}-{high:.0%}); the "
+        f"{trained.success_rate:.0%} of {trained.eval_episodes} held-out episodes (95% CI {low:.0%}-{high:.0%}); the "
         f"expert it imitates succeeds on {collected.source_success_rate or 1.0:.0%} of its demonstrations. "
         f"The whole demo took {minutes:.1f} min. Video: {video}; learning curve: {curve}; run: {run}."
     )
     (out / "summary.md").write_text(paragraph + "\n")
-    (out / "summary.json").write_text(json.dumps({"task": args.task, "demos": collected.kept, "size": args.size,
-                                                  "epochs": trained.epochs, "train_seconds": trained.train_seconds,
-                                                  **summary.as_dict(), "minutes": minutes}, indent=2) + "\n")
-    print(paragraph)
+    (out / "summary.json").write_text(json.dumps({
+        "task": args.task, "demos": collected.kept, "size": args.size, "epochs": trained.epochs,
+        "train_seconds": trained.train_seconds, "success_rate": trained.success_rate,
+        "success_ci95": trained.success_ci95, "episodes": trained.eval_episodes, "minutes": minutes}, indent=2) + "\n")
+    print(f"[5/5] {paragraph}")
     return 0
 
 

@@ -24,7 +24,7 @@ from tqdm import tqdm
 from dexvil.data.dataset import DemoDataset
 from dexvil.data.hdf5 import DatasetError, open_hdf5, read_env_args
 from dexvil.errors import DexvilError
-from dexvil.evaluate import summarize
+from dexvil.evaluate import EvalSummary, summarize
 from dexvil.models import ModelConfig, VisuomotorPolicy
 from dexvil.policy import (
     CheckpointError,
@@ -89,6 +89,9 @@ class TrainResult:
     train_loss: float
     valid_loss: float | None
     success_rate: float | None
+    """Held-out success after the last epoch, when evaluated."""
+    success_ci95: tuple[float, float] | None
+    eval_episodes: int
     train_seconds: float
 
 
@@ -191,9 +194,10 @@ def train_bc(
             final = epoch >= config.epochs or bool(config.max_minutes and train_seconds >= 60 * config.max_minutes)
             if config.eval_episodes and ((config.eval_every and epoch % config.eval_every == 0) or final):
                 eval_start = time.perf_counter()
-                last["success_rate"] = evaluate_model(model, run_config.env, config.eval_episodes, config.eval_seed,
-                                                      config.eval_workers)
-                last["eval_seconds"] = time.perf_counter() - eval_start
+                summary = evaluate_model(model, run_config.env, config.eval_episodes, config.eval_seed,
+                                         config.eval_workers, progress=progress)
+                last |= {"success_rate": summary.success_rate, "success_ci95": summary.success_ci95,
+                         "eval_episodes": summary.episodes, "eval_seconds": time.perf_counter() - eval_start}
             save_checkpoint(out, model, optimizer, {"epoch": epoch, "step": step, "train_seconds": train_seconds,
                                                     "rng": torch.get_rng_state()})
             with (out / "metrics.jsonl").open("a") as metrics:
@@ -210,14 +214,18 @@ def train_bc(
         last = _last_metrics(out)
     return TrainResult(run=out, epochs=epoch, steps=step, train_loss=last.get("train_loss", math.nan),
                        valid_loss=last.get("valid_loss"), success_rate=last.get("success_rate"),
+                       success_ci95=last.get("success_ci95"), eval_episodes=last.get("eval_episodes", 0),
                        train_seconds=train_seconds)
 
 
-def evaluate_model(model: VisuomotorPolicy, env: EnvConfig, episodes: int, seed: int, workers: int) -> float:
-    """Success rate of the student (its mean action) on seeds seed … seed+episodes-1."""
+def evaluate_model(
+    model: VisuomotorPolicy, env: EnvConfig, episodes: int, seed: int, workers: int, progress: bool = False
+) -> EvalSummary:
+    """The student (its mean action) on held-out seeds seed … seed+episodes-1."""
     student = StudentPolicy(_cpu_copy(model))
-    results = run_episodes(env, student, range(seed, seed + episodes), workers=workers, progress=False)
-    return summarize(results).success_rate
+    results = run_episodes(env, student, range(seed, seed + episodes), workers=workers, progress=progress,
+                           description="eval")
+    return summarize(results)
 
 
 def _cpu_copy(model: VisuomotorPolicy) -> VisuomotorPolicy:
