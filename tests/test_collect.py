@@ -210,7 +210,7 @@ def _wait_for_progress(process, stderr_lines, episodes_done, timeout=240):
 
 def _start_collect(path, episodes):
     """`dexvil collect` with 2 workers in a subprocess; its stderr collected by a thread."""
-    process = subprocess.Popen(_collect_command(path, episodes, 2), stderr=subprocess.PIPE, stdout=subprocess.PIPE,
+    process = subprocess.Popen(_collect_command(path, episodes, 2), stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
                                text=True)
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(iter(lambda: process.stderr.read(256), "")), daemon=True)
@@ -233,13 +233,13 @@ def _children(pid):
 
 def test_killed_worker_is_reported_and_its_episode_retried(tmp_path):
     path = tmp_path / "workers.hdf5"
-    process, lines, _ = _start_collect(path, 5)
+    process, lines, reader = _start_collect(path, 5)
     _wait_for_progress(process, lines, 1)
     workers = [p for p in _children(process.pid) if "spawn_main" in open(f"/proc/{p}/cmdline").read()]
     assert len(workers) == 2
     os.kill(workers[0], signal.SIGKILL)
-    stdout, _ = process.communicate(timeout=300)
-    assert process.returncode == 0, "".join(lines)
+    assert process.wait(timeout=300) == 0, "".join(lines)
+    reader.join(timeout=10)
     # Busy, its episode is retried; idle (between episodes), it is replaced. Either way it is reported.
     output = "".join(lines)
     assert ("failed (worker process died (exit code -9)); retrying it once" in output

@@ -71,26 +71,32 @@ def record_video(
     """
     env = env_config.make()
     frames: list[np.ndarray] = []
+    tail = max(1, fps // 2)
     try:
         for seed in seeds:
-            episode: list[np.ndarray] = []
-            achieved: list[bool] = []
-
-            def record(obs, action, info) -> None:
-                views = [obs["rgb"][-1], env.render_frame(third_person)]
-                episode.append(np.concatenate([np.kron(v, np.ones((scale, scale, 1), np.uint8)) for v in views], 1))
-                achieved.append(bool(info["success"]))
-
-            result = run_episode(env, policy, seed, on_step=record)
-            verdict = _GREEN if result.success else _RED
-            tail = max(1, fps // 2)
+            episode, achieved, success = _episode_views(env, policy, seed, third_person, scale)
             for t, frame in enumerate(episode):
-                colour = verdict if t >= len(episode) - tail else (_GREEN if achieved[t] else _GREY)
+                colour = (_GREEN if success else _RED) if t >= len(episode) - tail else (
+                    _GREEN if achieved[t] else _GREY)
                 bar = np.broadcast_to(colour, (max(4, frame.shape[0] // 16), frame.shape[1], 3))
                 frames.append(np.concatenate([frame, bar], 0))
     finally:
         env.close()
     return write_video(path, frames, fps=fps)
+
+
+def _episode_views(env, policy: Policy, seed: int, third_person: str, scale: int):
+    """Per step: the student's latest frame beside `third_person`, upscaled; goal achieved; episode success."""
+    views: list[np.ndarray] = []
+    achieved: list[bool] = []
+
+    def record(obs, action, info) -> None:
+        pair = [obs["rgb"][-1], env.render_frame(third_person)]
+        views.append(np.concatenate([np.kron(v, np.ones((scale, scale, 1), np.uint8)) for v in pair], 1))
+        achieved.append(bool(info["success"]))
+
+    result = run_episode(env, policy, seed, on_step=record)
+    return views, achieved, result.success
 
 
 _GREEN = np.array([40, 200, 60], np.uint8)
