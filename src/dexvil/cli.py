@@ -212,6 +212,7 @@ def _dataset_info(args: argparse.Namespace) -> int:
 
 def _train(args: argparse.Namespace) -> int:
     from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
+    from dexvil.algos.dagger import BetaSchedule, DaggerConfig, run_dagger
 
     options = PolicyOptions(camera=args.camera, frames=args.frames, fusion=args.fusion, touch=not args.no_touch,
                             proprio=not args.no_proprio, loss=args.loss)
@@ -219,6 +220,23 @@ def _train(args: argparse.Namespace) -> int:
                          precision=args.precision, augment=args.augment, eval_every=args.eval_every,
                          eval_episodes=args.eval_episodes, eval_workers=args.workers, eval_seed=args.eval_seed,
                          seed=args.seed, max_minutes=args.max_minutes, compile=args.compile)
+    if args.algo == "dagger":
+        if not args.task:
+            raise ValueError("--algo dagger needs --task (the expert labels the student's states).")
+        dagger = DaggerConfig(
+            task=args.task, rounds=args.rounds, episodes_per_round=args.episodes_per_round,
+            epochs_per_round=args.epochs_per_round, first_epochs=args.first_epochs,
+            schedule=BetaSchedule(beta0=args.beta0, decay=args.beta_decay, kind=args.beta_schedule),
+            size=args.size, camera=args.camera or "vil_camera", workers=args.workers, seed=args.seed,
+            eval_episodes=args.eval_episodes or 50, eval_seed=args.eval_seed)
+        history = run_dagger(config=dagger, out=Path(args.out), options=options, train=config,
+                             init_dataset=Path(args.init_dataset) if args.init_dataset else None)
+        last = history[-1]
+        print(f"{args.out}: {len(history)} DAgger rounds, {last['trajectories']} trajectories, "
+              f"student success {last['success_rate']:.2f} after the last round")
+        return 0
+    if not args.dataset:
+        raise ValueError("--algo bc needs --dataset (collect one with `dexvil collect`).")
     result = train_bc(dataset=Path(args.dataset), out=Path(args.out), options=options, config=config,
                       resume=args.resume)
     success = "" if result.success_rate is None else f", held-out success {result.success_rate:.2f}"
@@ -332,12 +350,14 @@ def _parser() -> argparse.ArgumentParser:
     info.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     info.set_defaults(handler=_dataset_info)
 
-    train = commands.add_parser("train", help="train a visuomotor policy (behaviour cloning) on a dataset")
-    train.add_argument("--algo", default="bc", choices=("bc",), help="algorithm (default: bc)")
-    train.add_argument("--dataset", required=True, help="HDF5 dataset of demonstrations")
+    train = commands.add_parser("train", help="train a visuomotor policy: behaviour cloning or DAgger")
+    train.add_argument("--algo", default="bc", choices=("bc", "dagger"),
+                       help="bc: on --dataset; dagger: rounds of β-mixture rollouts labelled by the expert")
+    train.add_argument("--dataset", help="HDF5 dataset of demonstrations (bc)")
     train.add_argument("--out", required=True, help="run folder: config.json, metrics.jsonl, checkpoint/")
-    train.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
-    train.add_argument("--epochs", type=int, default=20, help="passes over the training split (default: 20)")
+    train.add_argument("--resume", action="store_true",
+                       help="bc: continue the run in --out from its last checkpoint (dagger always resumes)")
+    train.add_argument("--epochs", type=int, default=20, help="bc: passes over the training split (default: 20)")
     train.add_argument("--batch-size", type=int, default=128, help="samples per gradient step (default: 128)")
     train.add_argument("--lr", type=float, default=3e-4, help="Adam learning rate (default: 3e-4)")
     train.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"), help="default: cuda if present")
@@ -360,6 +380,18 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--loss", default="nll", choices=("nll", "mse"),
                        help="nll: Gaussian NLL with learned log-std (the authors'); mse")
     train.add_argument("--compile", action="store_true", help="torch.compile the network")
+    dagger = train.add_argument_group("DAgger (--algo dagger)")
+    dagger.add_argument("--task", choices=list(TASKS), help="task whose expert labels the student's states")
+    dagger.add_argument("--rounds", type=int, default=10, help="rounds, round 0 included (default: 10)")
+    dagger.add_argument("--episodes-per-round", type=int, default=50, help="new trajectories per round (default: 50)")
+    dagger.add_argument("--epochs-per-round", type=int, default=10, help="training epochs per round (default: 10)")
+    dagger.add_argument("--first-epochs", type=int, help="epochs of round 0 (default: --epochs-per-round)")
+    dagger.add_argument("--beta0", type=float, default=1.0, help="β of round 0: P(expert acts) per step (default: 1)")
+    dagger.add_argument("--beta-decay", type=float, default=0.2, help="β ← decay·β each round (default: 0.2)")
+    dagger.add_argument("--beta-schedule", default="exponential", choices=("exponential", "linear"),
+                        help="exponential: β0·decay^k (default); linear: β0 − decay·k; 0 below 0.01")
+    dagger.add_argument("--init-dataset", help="use this dataset as round 0 instead of collecting expert data")
+    dagger.add_argument("--size", type=int, default=128, help="camera frame size of new rollouts (default: 128)")
     train.set_defaults(handler=_train)
 
     evaluate_run = commands.add_parser("eval", help="success rate of a trained run on held-out seeds")

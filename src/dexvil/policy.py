@@ -112,7 +112,11 @@ def load_training_state(run: Path) -> tuple[dict, dict]:
 
 
 class StudentPolicy:
-    """Acts with the model's mean action on env observations (CPU inference, one thread in workers)."""
+    """Acts with the model's mean action on env observations (CPU inference, one thread in workers).
+
+    Touch is binarised here (raw > 0, as the env's binary mode), so the student
+    acts the same in an env that reports raw touch values (DAgger's recorder).
+    """
 
     def __init__(self, model: VisuomotorPolicy) -> None:
         self.model = model.eval()
@@ -131,7 +135,8 @@ class StudentPolicy:
     @torch.inference_mode()
     def act_batch(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
         tensors = {key: torch.as_tensor(np.asarray(value), device=self.device) for key, value in obs.items()}
-        mean = self.model(tensors["rgb"], tensors.get("proprio"), tensors.get("touch"))
+        touch = tensors.get("touch")
+        mean = self.model(tensors["rgb"], tensors.get("proprio"), None if touch is None else (touch > 0).float())
         return self.model.unnormalise_action(mean.float()).cpu().numpy()
 
     # Sent to worker processes as config + arrays (no pickled modules).

@@ -49,12 +49,18 @@ class Episode:
 
 @dataclass(frozen=True)
 class RecordSpec:
-    """What a recording worker needs: who acts, who labels, what to render."""
+    """What a recording worker needs: who acts, who labels, what to render.
+
+    At each step the labeller's action is executed with probability `beta`,
+    otherwise the actor's (DAgger's per-step mixture; beta=1 is pure expert
+    data). The label is recorded at every step, whoever acted.
+    """
 
     actor: Policy
     labeller: Policy
     cameras: tuple[str, ...]
     action_noise: float = 0.0
+    beta: float = 1.0
     source: str = "expert"
 
 
@@ -62,8 +68,9 @@ def record_episode(env: VisualHandEnv, spec: RecordSpec, seed: int) -> Episode:
     """Roll out `spec.actor` from `env.reset(seed=seed)`, labelling every state with `spec.labeller`.
 
     The env's camera is `spec.cameras[0]`; other cameras are rendered from the
-    same state. Action noise (σ, in the normalised [-1, 1] action units) comes
-    from a generator seeded with `seed`, so an episode is fully determined by it.
+    same state. The mixture's coin flips and the action noise (σ, in the
+    normalised [-1, 1] action units) come from a generator seeded with `seed`,
+    so an episode is fully determined by it and the policies.
     """
     rng = np.random.default_rng(seed)
     obs, info = env.reset(seed=seed)
@@ -76,7 +83,8 @@ def record_episode(env: VisualHandEnv, spec: RecordSpec, seed: int) -> Episode:
     while not done:
         full_obs = {**obs, "state": info["state"]}
         label = spec.labeller.act(full_obs)
-        action = label if spec.actor is spec.labeller else spec.actor.act(full_obs)
+        expert_acts = spec.beta >= 1.0 or rng.random() < spec.beta
+        action = label if expert_acts or spec.actor is spec.labeller else spec.actor.act(full_obs)
         if spec.action_noise:
             action = action + spec.action_noise * rng.standard_normal(action.shape).astype(np.float32)
         rows["actions"].append(label)
@@ -107,5 +115,5 @@ def record_episode(env: VisualHandEnv, spec: RecordSpec, seed: int) -> Episode:
         success=np.asarray(success, bool),
         episode_success=bool(info["episode_success"]),
         goal_achieved_steps=int(info["goal_achieved_steps"]),
-        attrs={"source": spec.source, "action_noise": spec.action_noise},
+        attrs={"source": spec.source, "action_noise": spec.action_noise, "beta": spec.beta},
     )

@@ -4,7 +4,7 @@
 /data                      attrs: env_args (JSON), format_version, rejected (JSON list of episode indices)
 /data/demo_<i>/actions, executed_actions, states, rewards, dones, success
 /data/demo_<i>/obs/<camera>_image, obs/proprio, obs/touch, obs/state
-/data/demo_<i>             attrs: seed, source, action_noise, episode_success, goal_achieved_steps,
+/data/demo_<i>             attrs: seed, source, action_noise, beta, episode_success, goal_achieved_steps,
                            num_samples (written last: an episode without it is unfinished)
 /mask/train, /mask/valid   demo names (episode i is validation when i % 10 == 9)
 /stats/<key>_mean, _std    normalisation statistics over the train demos
@@ -306,5 +306,5 @@ def read_episode(file: h5py.File, name: str, cameras: Iterable[str] | None = Non
         success=group["success"][()],
         episode_success=bool(group.attrs["episode_success"]),
         goal_achieved_steps=int(group.attrs["goal_achieved_steps"]),
-        attrs={key: group.attrs[key] for key in ("source", "action_noise") if key in group.attrs},
+        attrs={key: group.attrs[key] for key in ("source", "action_noise", "beta") if key in group.attrs},
     )

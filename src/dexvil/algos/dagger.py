@@ -1,0 +1,153 @@
+"""DAgger (the paper's Algorithm 1): roll out a β-mixture of expert and student, label every visited
+state with the expert, aggregate, retrain the student, decay β.
+
+A run folder holds the aggregated dataset (`data.hdf5`), the BC run files
+(config.json, metrics.jsonl, checkpoint/) and `dagger.jsonl`, one line per
+finished round. Every stage is resumable: a round's rollouts resume by
+episode (seeds fixed by round and index), its training by epoch, and a
+finished round is never redone.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from tqdm import tqdm
+
+from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
+from dexvil.collect import CollectConfig
+from dexvil.data.episode import RecordSpec, record_episode
+from dexvil.data.hdf5 import DemoWriter, open_hdf5, read_env_args
+from dexvil.experts import load_expert
+from dexvil.policy import StudentPolicy, read_run_config
+from dexvil.rollout import EnvConfig
+from dexvil.workers import report_above, run_jobs
+
+SCHEDULES = ("exponential", "linear")
+
+
+@dataclass(frozen=True)
+class BetaSchedule:
+    """β for round k: exponential β0·decay^k (default, the authors'), or linear β0 − decay·k; 0 below `cutoff`."""
+
+    beta0: float = 1.0
+    decay: float = 0.2
+    kind: str = "exponential"
+    cutoff: float = 0.01
+
+    def __post_init__(self) -> None:
+        if self.kind not in SCHEDULES:
+            raise ValueError(f"Unknown β schedule {self.kind!r}: choose one of {', '.join(SCHEDULES)}.")
+        if not 0.0 <= self.beta0 <= 1.0 or self.decay < 0:
+            raise ValueError(f"β0 must lie in [0, 1] and the decay be >= 0, got {self.beta0} and {self.decay}.")
+
+    def beta(self, round_index: int) -> float:
+        value = self.beta0 * self.decay**round_index if self.kind == "exponential" else self.beta0 - self.decay * round_index
+        return 0.0 if value < self.cutoff else min(1.0, value)
+
+
+@dataclass(frozen=True)
+class DaggerConfig:
+    task: str
+    rounds: int = 10
+    episodes_per_round: int = 50
+    epochs_per_round: int = 10
+    first_epochs: int | None = None
+    """Epochs of round 0 (BC on the expert data); default: epochs_per_round."""
+    schedule: BetaSchedule = BetaSchedule()
+    size: int = 128
+    camera: str = "vil_camera"
+    workers: int = 1
+    seed: int = 0
+    eval_episodes: int = 50
+    eval_seed: int = 10000
+    variant: str = "hand_dapg"
+
+
+def run_dagger(
+    *,
+    config: DaggerConfig,
+    out: Path,
+    options: PolicyOptions = PolicyOptions(),
+    train: TrainConfig = TrainConfig(),
+    init_dataset: Path | None = None,
+    progress: bool = True,
+) -> list[dict]:
+    """Run (or resume) DAgger in `out`; returns one metrics dict per round."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    dataset = out / "data.hdf5"
+    if init_dataset is not None:
+        if not dataset.exists():
+            shutil.copyfile(init_dataset, dataset)  # round 0's data: an existing BC dataset
+        with open_hdf5(dataset) as file:
+            env_args = read_env_args(file)
+        if env_args["task"] != config.task:
+            raise ValueError(f"--init-dataset holds {env_args['task']} episodes, not {config.task}.")
+        config = replace(config, size=env_args["size"], camera=env_args["cameras"][0])
+        cameras = tuple(env_args["cameras"])  # new rounds record every camera the dataset has
+    else:
+        cameras = (config.camera,)
+    history = _history(out)
+    expert = load_expert(config.task, config.variant)
+    collection = CollectConfig(task=config.task, episodes=config.episodes_per_round, out=dataset,
+                               cameras=cameras, size=config.size, seed=config.seed, variant=config.variant)
+    if config.rounds < 1 or config.episodes_per_round < 1 or config.epochs_per_round < 1:
+        raise ValueError("rounds, episodes per round and epochs per round must each be at least 1.")
+    start = time.perf_counter() - (history[-1]["wall_seconds"] if history else 0.0)
+    for round_index in range(len(history), config.rounds):
+        beta = config.schedule.beta(round_index)
+        if round_index > 0 or init_dataset is None:
+            # Round 0 holds episodes 0…N−1; round k ≥ 1 continues after round 0's episodes.
+            first = 0 if round_index == 0 else history[0]["trajectories"] + (round_index - 1) * config.episodes_per_round
+            _roll_out(config, collection, expert, round_index, first, beta, out, options, progress)
+        epochs = (config.first_epochs or config.epochs_per_round) + config.epochs_per_round * round_index
+        round_train = TrainConfig(**{**vars(train), "epochs": epochs, "eval_episodes": config.eval_episodes,
+                                     "eval_seed": config.eval_seed, "eval_workers": config.workers})
+        resume = (out / "config.json").exists()
+        result = train_bc(dataset=dataset, out=out, options=options, config=round_train, resume=resume,
+                          progress=progress)
+        with open_hdf5(dataset) as file:
+            trajectories = len(file["data"])
+        record = {"round": round_index, "beta": beta, "trajectories": trajectories, "epochs": result.epochs,
+                  "steps": result.steps, "train_loss": result.train_loss, "success_rate": result.success_rate,
+                  "success_ci95": result.success_ci95, "wall_seconds": time.perf_counter() - start}
+        line = json.dumps(record)
+        with (out / "dagger.jsonl").open("a") as rounds:
+            rounds.write(line + "\n")
+        history.append(json.loads(line))  # as a resumed run reads it back
+        if progress:
+            tqdm.write(f"round {round_index}: β {beta:.2f}, {trajectories} trajectories, "
+                       f"student success {result.success_rate:.2f}")
+    return history
+
+
+def _roll_out(config: DaggerConfig, collection: CollectConfig, expert, round_index: int, first: int, beta: float,
+              out: Path, options: PolicyOptions, progress: bool) -> None:
+    """Episodes first … first + N − 1 of the run's dataset (seed = seed + index), with the round's β-mixture."""
+    if round_index == 0 or beta >= 1.0:
+        actor = expert
+    else:
+        actor = StudentPolicy.load(out)
+    frames = read_run_config(out).env.frames if (out / "config.json").exists() else options.frames
+    env = EnvConfig(task=config.task, camera=config.camera, size=config.size, frames=frames, touch="raw")
+    spec = RecordSpec(actor=actor, labeller=expert, cameras=collection.cameras, beta=beta,
+                      source=f"dagger round {round_index}")
+    with DemoWriter(out / "data.hdf5", collection.env_args()) as writer:
+        done = writer.done_indices()
+        todo = [config.seed + i for i in range(first, first + config.episodes_per_round) if i not in done]
+        with tqdm(total=config.episodes_per_round, initial=config.episodes_per_round - len(todo),
+                  desc=f"round {round_index} rollouts (β {beta:.2f})", unit="ep", disable=not progress) as bar:
+            for seed, episode in run_jobs(record_episode, env.make, spec, todo, workers=config.workers,
+                                          key_name="episode with seed", on_failure=report_above(bar)):
+                writer.write(seed - config.seed, episode)
+                bar.update(1)
+
+
+def _history(out: Path) -> list[dict]:
+    path = out / "dagger.jsonl"
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.is_file() else []

@@ -1,0 +1,80 @@
+"""DAgger: β schedules, mixture rollouts labelled by the expert, aggregation, per-round retraining, resume."""
+
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from dexvil.algos.bc import TrainConfig
+from dexvil.algos.dagger import BetaSchedule, DaggerConfig, run_dagger
+from dexvil.cli import main
+from dexvil.experts import load_expert
+
+TINY = DaggerConfig(task="door", rounds=3, episodes_per_round=2, epochs_per_round=1, size=32, workers=2,
+                    eval_episodes=1, schedule=BetaSchedule(decay=0.5))
+TRAIN = TrainConfig(batch_size=64)
+
+
+def test_beta_schedules():
+    exponential = BetaSchedule()  # the authors': β0 = 1, decay 0.2
+    assert [exponential.beta(k) for k in range(4)] == pytest.approx([1.0, 0.2, 0.04, 0.0])  # 0.008 < cutoff
+    linear = BetaSchedule(beta0=0.9, decay=0.3, kind="linear")
+    assert [linear.beta(k) for k in range(5)] == pytest.approx([0.9, 0.6, 0.3, 0.0, 0.0])
+    with pytest.raises(ValueError, match="Unknown β schedule 'cosine'"):
+        BetaSchedule(kind="cosine")
+
+
+@pytest.fixture(scope="module")
+def dagger_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dagger") / "run"
+    history = run_dagger(config=TINY, out=out, train=TRAIN, progress=False)
+    return out, history
+
+
+def test_rounds_aggregate_mixture_data_labelled_by_the_expert(dagger_run):
+    out, history = dagger_run
+    assert [r["round"] for r in history] == [0, 1, 2]
+    assert [r["beta"] for r in history] == [1.0, 0.5, 0.25]
+    assert [r["trajectories"] for r in history] == [2, 4, 6] and [r["epochs"] for r in history] == [1, 2, 3]
+    assert all(r["success_rate"] is not None for r in history)
+    expert = load_expert("door")
+    with h5py.File(out / "data.hdf5") as file:
+        demos = [file[f"data/demo_{i}"] for i in range(6)]
+        assert [int(d.attrs["seed"]) for d in demos] == [0, 1, 2, 3, 4, 5]
+        assert [d.attrs["beta"] for d in demos] == [1.0, 1.0, 0.5, 0.5, 0.25, 0.25]
+        assert demos[4].attrs["source"] == "dagger round 2"
+        mixed = demos[4]
+        np.testing.assert_allclose(mixed["actions"][()], expert.act(mixed["obs/state"][()]), rtol=1e-5, atol=1e-5)
+        executed_by_student = ~np.all(np.isclose(mixed["actions"][()], mixed["executed_actions"][()]), axis=1)
+        assert 0.5 < executed_by_student.mean() < 0.95, "β = 0.25: the student acts on about 3 steps in 4"
+        assert np.array_equal(demos[0]["actions"][()], demos[0]["executed_actions"][()])
+    lines = (out / "dagger.jsonl").read_text().splitlines()
+    assert [json.loads(line)["round"] for line in lines] == [0, 1, 2]
+
+
+def test_rerun_resumes_after_the_last_finished_round(dagger_run):
+    out, history = dagger_run
+    before = (out / "dagger.jsonl").read_text()
+    with h5py.File(out / "data.hdf5") as file:
+        first_frames = file["data/demo_3/obs/vil_camera_image"][()]
+    more = run_dagger(config=DaggerConfig(**{**vars(TINY), "rounds": 4}), out=out, train=TRAIN, progress=False)
+    assert [r["round"] for r in more] == [0, 1, 2, 3] and more[:3] == history
+    assert (out / "dagger.jsonl").read_text().startswith(before)
+    with h5py.File(out / "data.hdf5") as file:
+        assert len(file["data"]) == 8 and file["data/demo_7"].attrs["beta"] == pytest.approx(0.125)
+        assert np.array_equal(file["data/demo_3/obs/vil_camera_image"][()], first_frames)
+
+
+def test_init_dataset_is_round_zero(door_dataset, tmp_path, capsys):
+    out = tmp_path / "from_bc"
+    assert main(["train", "--algo", "dagger", "--task", "door", "--init-dataset", str(door_dataset), "--out", str(out),
+                 "--rounds", "2", "--episodes-per-round", "1", "--epochs-per-round", "1", "--batch-size", "64",
+                 "--eval-episodes", "1", "--workers", "1"]) == 0
+    assert "2 DAgger rounds, 4 trajectories" in capsys.readouterr().out
+    with h5py.File(out / "data.hdf5") as file:
+        added = file["data/demo_3"]
+        assert added.attrs["seed"] == 3 and added.attrs["beta"] == pytest.approx(0.2)
+        assert added["obs/fixed_image"].shape == (200, 32, 32, 3), "new rounds record every camera of the dataset"
+    assert main(["train", "--algo", "dagger", "--out", str(out)]) == 2
+    assert "--algo dagger needs --task" in capsys.readouterr().err
