@@ -51,6 +51,8 @@ def test_rounds_aggregate_mixture_data_labelled_by_the_expert(dagger_run):
         assert np.array_equal(demos[0]["actions"][()], demos[0]["executed_actions"][()])
     lines = (out / "dagger.jsonl").read_text().splitlines()
     assert [json.loads(line)["round"] for line in lines] == [0, 1, 2]
+    assert main(["plot", str(out)]) == 0
+    assert (out / "dagger_curve.png").stat().st_size > 1000 and (out / "learning_curve.png").is_file()
 
 
 def test_rerun_resumes_after_the_last_finished_round(dagger_run):

@@ -270,9 +270,12 @@ def _eval(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from dexvil.plots import plot_learning_curve
+    from dexvil.plots import plot_dagger_curve, plot_learning_curve
 
-    print(plot_learning_curve(Path(args.run), Path(args.out) if args.out else None))
+    run = Path(args.run)
+    print(plot_learning_curve(run, Path(args.out) if args.out else None))
+    if (run / "dagger.jsonl").is_file():
+        print(plot_dagger_curve(run))
     return 0
 
 
@@ -404,7 +407,7 @@ def _parser() -> argparse.ArgumentParser:
     evaluate_run.add_argument("--video-episodes", type=int, default=3, help="episodes in the video (default: 3)")
     evaluate_run.set_defaults(handler=_eval)
 
-    plot = commands.add_parser("plot", help="learning-curve PNG of a run, from its metrics.jsonl")
+    plot = commands.add_parser("plot", help="learning-curve PNGs of a run (and its DAgger rounds), from its JSON lines")
     plot.add_argument("run", help="run folder")
     plot.add_argument("--out", help="PNG path (default: RUN/learning_curve.png)")
     plot.set_defaults(handler=_plot)

@@ -46,3 +46,29 @@ def plot_learning_curve(run: Path, out: Path | None = None) -> Path:
     figure.savefig(out)
     plt.close(figure)
     return out
+
+
+def plot_dagger_curve(run: Path, out: Path | None = None) -> Path:
+    """DAgger's student success per round against trajectories, wall time and gradient steps."""
+    run = Path(run)
+    path = run / "dagger.jsonl"
+    if not path.is_file():
+        raise FileNotFoundError(f"{run} has no dagger.jsonl: it is not a DAgger run.")
+    rounds = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    out = Path(out) if out else run / "dagger_curve.png"
+    figure, axes = plt.subplots(1, 3, figsize=(12, 3.6), dpi=110, sharey=True)
+    success = [r["success_rate"] for r in rounds]
+    for axis, key, label in zip(axes, ("trajectories", "wall_seconds", "steps"),
+                                ("trajectories (aggregated)", "wall time (s)", "gradient steps")):
+        axis.plot([r[key] for r in rounds], success, "o-", color="tab:green")
+        for r in rounds:
+            axis.annotate(f"β={r['beta']:.2g}", (r[key], r["success_rate"]), fontsize=7,
+                          textcoords="offset points", xytext=(2, 4))
+        axis.set_xlabel(label)
+    axes[0].set_ylabel("student success (held out)")
+    axes[0].set_ylim(-0.02, 1.05)
+    figure.suptitle(f"{run.name}: DAgger")
+    figure.tight_layout()
+    figure.savefig(out)
+    plt.close(figure)
+    return out
