@@ -72,12 +72,17 @@ def run_dagger(
     *,
     config: DaggerConfig,
     out: Path,
-    options: PolicyOptions = PolicyOptions(),
-    train: TrainConfig = TrainConfig(),
+    options: PolicyOptions | None = None,
+    train: TrainConfig | None = None,
     init_dataset: Path | None = None,
     progress: bool = True,
 ) -> list[dict]:
-    """Run (or resume) DAgger in `out`; returns one metrics dict per round."""
+    """Run (or resume) DAgger in `out`; returns one metrics dict per round.
+
+    `options` (what the student sees) and `train` (optimiser, device, batch size;
+    its epochs are set per round) default to the paper's.
+    """
+    options, train = options or PolicyOptions(), train or TrainConfig()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     dataset = out / "data.hdf5"
