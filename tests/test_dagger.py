@@ -6,7 +6,7 @@ import h5py
 import numpy as np
 import pytest
 
-from dexvil.algos.bc import TrainConfig
+from dexvil.algos.bc import TrainConfig, train_bc
 from dexvil.algos.dagger import BetaSchedule, DaggerConfig, run_dagger
 from dexvil.cli import main
 from dexvil.experts import load_expert
@@ -80,3 +80,17 @@ def test_init_dataset_is_round_zero(door_dataset, tmp_path, capsys):
         assert added["obs/fixed_image"].shape == (200, 32, 32, 3), "new rounds record every camera of the dataset"
     assert main(["train", "--algo", "dagger", "--out", str(out)]) == 2
     assert "--algo dagger needs --task" in capsys.readouterr().err
+
+
+def test_init_checkpoint_is_round_zeros_student(door_dataset, tmp_path):
+    bc_run = tmp_path / "bc"
+    train_bc(dataset=door_dataset, out=bc_run, config=TrainConfig(epochs=1, batch_size=64), progress=False)
+    out = tmp_path / "dagger"
+    config = DaggerConfig(task="door", rounds=2, episodes_per_round=1, epochs_per_round=1, workers=1, eval_episodes=1)
+    history = run_dagger(config=config, out=out, train=TRAIN, init_dataset=door_dataset, init_checkpoint=bc_run,
+                         progress=False)
+    assert [(r["round"], r["epochs"], r["trajectories"]) for r in history] == [(0, 1, 3), (1, 2, 4)]
+    assert history[0]["success_rate"] is not None, "round 0 evaluates the adopted student"
+    assert (bc_run / "checkpoint" / "model.safetensors").is_file(), "the BC run itself is left as it was"
+    with pytest.raises(ValueError, match="needs --init-dataset"):
+        run_dagger(config=config, out=tmp_path / "other", init_checkpoint=bc_run, progress=False)

@@ -230,7 +230,8 @@ def _train(args: argparse.Namespace) -> int:
             size=args.size, camera=args.camera or "vil_camera", workers=args.workers, seed=args.seed,
             eval_episodes=args.eval_episodes or 50, eval_seed=args.eval_seed)
         history = run_dagger(config=dagger, out=Path(args.out), options=options, train=config,
-                             init_dataset=Path(args.init_dataset) if args.init_dataset else None)
+                             init_dataset=Path(args.init_dataset) if args.init_dataset else None,
+                             init_checkpoint=Path(args.init_checkpoint) if args.init_checkpoint else None)
         last = history[-1]
         print(f"{args.out}: {len(history)} DAgger rounds, {last['trajectories']} trajectories, "
               f"student success {last['success_rate']:.2f} after the last round")
@@ -394,6 +395,7 @@ def _parser() -> argparse.ArgumentParser:
     dagger.add_argument("--beta-schedule", default="exponential", choices=("exponential", "linear"),
                         help="exponential: β0·decay^k (default); linear: β0 − decay·k; 0 below 0.01")
     dagger.add_argument("--init-dataset", help="use this dataset as round 0 instead of collecting expert data")
+    dagger.add_argument("--init-checkpoint", help="a BC run trained on --init-dataset: round 0's student")
     dagger.add_argument("--size", type=int, default=128, help="camera frame size of new rollouts (default: 128)")
     train.set_defaults(handler=_train)
 

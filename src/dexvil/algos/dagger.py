@@ -18,12 +18,20 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
+from dexvil.algos.bc import PolicyOptions, TrainConfig, TrainResult, evaluate_model, train_bc
 from dexvil.collect import CollectConfig
 from dexvil.data.episode import RecordSpec, record_episode
 from dexvil.data.hdf5 import DemoWriter, open_hdf5, read_env_args
 from dexvil.experts import load_expert
-from dexvil.policy import StudentPolicy, read_run_config
+from dexvil.policy import (
+    CHECKPOINT,
+    CheckpointError,
+    StudentPolicy,
+    checkpoint_dir,
+    load_model,
+    load_training_state,
+    read_run_config,
+)
 from dexvil.rollout import EnvConfig
 from dexvil.workers import report_above, run_jobs
 
@@ -75,16 +83,21 @@ def run_dagger(
     options: PolicyOptions | None = None,
     train: TrainConfig | None = None,
     init_dataset: Path | None = None,
+    init_checkpoint: Path | None = None,
     progress: bool = True,
 ) -> list[dict]:
     """Run (or resume) DAgger in `out`; returns one metrics dict per round.
 
     `options` (what the student sees) and `train` (optimiser, device, batch size;
-    its epochs are set per round) default to the paper's.
+    its epochs are set per round) default to the paper's. `init_dataset` is round
+    0's data instead of fresh expert rollouts; `init_checkpoint`, a BC run trained
+    on it, is round 0's student (evaluated, not retrained).
     """
     options, train = options or PolicyOptions(), train or TrainConfig()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    if init_checkpoint is not None:
+        _adopt_bc_run(Path(init_checkpoint), init_dataset, out)
     dataset = out / "data.hdf5"
     if init_dataset is not None:
         if not dataset.exists():
@@ -110,12 +123,15 @@ def run_dagger(
             # Round 0 holds episodes 0…N−1; round k ≥ 1 continues after round 0's episodes.
             first = 0 if round_index == 0 else history[0]["trajectories"] + (round_index - 1) * config.episodes_per_round
             _roll_out(config, collection, expert, round_index, first, beta, out, options, progress)
-        epochs = (config.first_epochs or config.epochs_per_round) + config.epochs_per_round * round_index
-        round_train = TrainConfig(**{**vars(train), "epochs": epochs, "eval_episodes": config.eval_episodes,
-                                     "eval_seed": config.eval_seed, "eval_workers": config.workers})
-        resume = (out / "config.json").exists()
-        result = train_bc(dataset=dataset, out=out, options=options, config=round_train, resume=resume,
-                          progress=progress)
+        if round_index == 0 and init_checkpoint is not None:
+            result = _evaluate_adopted(out, config)
+        else:
+            base = history[0]["epochs"] if history else config.first_epochs or config.epochs_per_round
+            round_train = TrainConfig(**{**vars(train), "epochs": base + config.epochs_per_round * round_index,
+                                         "eval_episodes": config.eval_episodes, "eval_seed": config.eval_seed,
+                                         "eval_workers": config.workers})
+            result = train_bc(dataset=dataset, out=out, options=options, config=round_train,
+                              resume=(out / "config.json").exists(), progress=progress)
         with open_hdf5(dataset) as file:
             trajectories = len(file["data"])
         record = {"round": round_index, "beta": beta, "trajectories": trajectories, "epochs": result.epochs,
@@ -151,6 +167,34 @@ def _roll_out(config: DaggerConfig, collection: CollectConfig, expert, round_ind
                                           key_name="episode with seed", on_failure=report_above(bar)):
                 writer.write(seed - config.seed, episode)
                 bar.update(1)
+
+
+def _adopt_bc_run(bc_run: Path, init_dataset: Path | None, out: Path) -> None:
+    """Copy a BC run (config, metrics, checkpoint) into `out` as round 0's student, once."""
+    if init_dataset is None:
+        raise ValueError("--init-checkpoint needs --init-dataset: the dataset that run was trained on.")
+    bc_config = read_run_config(bc_run)
+    with open_hdf5(init_dataset) as file:
+        env_args = read_env_args(file)
+    if bc_config.dataset_env_args != env_args:
+        raise CheckpointError(
+            f"{bc_run} was trained on a dataset with {bc_config.dataset_env_args}, but --init-dataset has {env_args}."
+        )
+    if (out / "config.json").exists():
+        return
+    shutil.copytree(checkpoint_dir(bc_run), out / CHECKPOINT)  # checkpoint_dir: a clear error if it has none
+    for name in ("metrics.jsonl", "config.json"):  # config last: it marks the adoption done
+        shutil.copyfile(bc_run / name, out / name)
+
+
+def _evaluate_adopted(out: Path, config: DaggerConfig) -> TrainResult:
+    """Round 0 from an adopted BC run: its student on the held-out seeds."""
+    run_config, model = load_model(out)
+    _, trainer = load_training_state(out)
+    summary = evaluate_model(model, run_config.env, config.eval_episodes, config.eval_seed, config.workers)
+    return TrainResult(run=out, epochs=trainer["epoch"], steps=trainer["step"], train_loss=float("nan"),
+                       valid_loss=None, success_rate=summary.success_rate, success_ci95=summary.success_ci95,
+                       eval_episodes=summary.episodes, train_seconds=trainer["train_seconds"])
 
 
 def _history(out: Path) -> list[dict]:
