@@ -155,7 +155,8 @@ def _demo(args: argparse.Namespace) -> int:
         "task": args.task, "demos": collected.kept, "size": args.size, "epochs": trained.epochs,
         "train_seconds": trained.train_seconds, "success_rate": trained.success_rate,
         "success_ci95": trained.success_ci95, "episodes": trained.eval_episodes, "minutes": minutes}, indent=2) + "\n")
-    print(f"[5/5] {paragraph}")
+    print(f"[5/5] summary (also in {out / 'summary.md'}):")
+    print(paragraph)
     return 0
 
 
