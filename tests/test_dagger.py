@@ -90,6 +90,7 @@ def test_init_checkpoint_is_round_zeros_student(door_dataset, tmp_path):
     history = run_dagger(config=config, out=out, train=TRAIN, init_dataset=door_dataset, init_checkpoint=bc_run,
                          progress=False)
     assert [(r["round"], r["epochs"], r["trajectories"]) for r in history] == [(0, 1, 3), (1, 2, 4)]
+    assert history[0]["next_episode"] == 3 and history[1]["next_episode"] == 4
     assert history[0]["success_rate"] is not None, "round 0 evaluates the adopted student"
     assert (bc_run / "checkpoint" / "model.safetensors").is_file(), "the BC run itself is left as it was"
     with pytest.raises(ValueError, match="needs --init-dataset"):

@@ -21,7 +21,14 @@ from tqdm import tqdm
 from dexvil.algos.bc import PolicyOptions, TrainConfig, TrainResult, evaluate_model, train_bc
 from dexvil.collect import CollectConfig
 from dexvil.data.episode import RecordSpec, record_episode
-from dexvil.data.hdf5 import DemoWriter, open_hdf5, read_env_args
+from dexvil.data.hdf5 import (
+    DemoWriter,
+    completed_demos,
+    demo_index,
+    open_hdf5,
+    read_env_args,
+    rejected_episodes,
+)
 from dexvil.experts import load_expert
 from dexvil.policy import (
     CHECKPOINT,
@@ -120,8 +127,8 @@ def run_dagger(
     for round_index in range(len(history), config.rounds):
         beta = config.schedule.beta(round_index)
         if round_index > 0 or init_dataset is None:
-            # Round 0 holds episodes 0…N−1; round k ≥ 1 continues after round 0's episodes.
-            first = 0 if round_index == 0 else history[0]["trajectories"] + (round_index - 1) * config.episodes_per_round
+            # Round 0 holds episodes 0…N−1 (or the init dataset's); round k ≥ 1 continues after them.
+            first = 0 if round_index == 0 else history[0]["next_episode"] + (round_index - 1) * config.episodes_per_round
             _roll_out(config, collection, expert, round_index, first, beta, out, options, progress)
         if round_index == 0 and init_checkpoint is not None:
             result = _evaluate_adopted(out, config)
@@ -133,8 +140,10 @@ def run_dagger(
             result = train_bc(dataset=dataset, out=out, options=options, config=round_train,
                               resume=(out / "config.json").exists(), progress=progress)
         with open_hdf5(dataset) as file:
-            trajectories = len(file["data"])
-        record = {"round": round_index, "beta": beta, "trajectories": trajectories, "epochs": result.epochs,
+            finished = [demo_index(name) for name in completed_demos(file)] + rejected_episodes(file)
+            trajectories = len(completed_demos(file))
+        record = {"round": round_index, "beta": beta, "trajectories": trajectories,
+                  "next_episode": max(finished) + 1, "epochs": result.epochs,
                   "steps": result.steps, "train_loss": result.train_loss, "success_rate": result.success_rate,
                   "success_ci95": result.success_ci95, "wall_seconds": time.perf_counter() - start}
         line = json.dumps(record)
