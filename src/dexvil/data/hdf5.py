@@ -172,6 +172,9 @@ class DemoWriter:
         data.attrs.setdefault("format_version", FORMAT_VERSION)
         for name in unfinished_demos(self._file):
             del data[name]  # an episode interrupted mid-write: it is recorded again
+        # Kept in memory from here on, so writing episode n does not rescan the n before it.
+        self._finished = completed_demos(self._file)
+        self._rejected = set(rejected_episodes(self._file))
         self._sync()
 
     def ensure_attr(self, name: str, value: dict[str, Any]) -> None:
@@ -192,11 +195,11 @@ class DemoWriter:
     # ------------------------------------------------------------------ state
     def done_indices(self) -> set[int]:
         """Episode indices already finished: written, or rejected by --only-success."""
-        return {demo_index(n) for n in completed_demos(self._file)} | set(rejected_episodes(self._file))
+        return {demo_index(n) for n in self._finished} | self._rejected
 
     @property
     def num_demos(self) -> int:
-        return len(completed_demos(self._file))
+        return len(self._finished)
 
     # ---------------------------------------------------------------- writing
     def write(self, index: int, episode: Episode) -> None:
@@ -215,8 +218,10 @@ class DemoWriter:
             )
         try:
             self._write(index, episode)
-            self._update_masks()
+            finished = sorted([*self._finished, demo_name(index)], key=demo_index)
+            self._update_masks(finished)
             self._sync()
+            self._finished = finished
         except OSError as error:
             raise DatasetError(
                 f"Could not write episode {index} to {self.path} ({error}); the {self.num_demos} episodes "
@@ -225,7 +230,8 @@ class DemoWriter:
 
     def reject(self, index: int) -> None:
         data = self._file["data"]
-        data.attrs["rejected"] = json.dumps(sorted(set(rejected_episodes(self._file)) | {index}))
+        self._rejected.add(index)
+        data.attrs["rejected"] = json.dumps(sorted(self._rejected))
         self._sync()
 
     def _write(self, index: int, episode: Episode) -> None:
@@ -253,8 +259,7 @@ class DemoWriter:
         group.attrs["goal_achieved_steps"] = episode.goal_achieved_steps
         group.attrs["num_samples"] = episode.num_samples  # last: marks the episode finished
 
-    def _update_masks(self) -> None:
-        demos = completed_demos(self._file)
+    def _update_masks(self, demos: list[str]) -> None:
         mask = self._file.require_group("mask")
         for split in ("train", "valid"):
             if split in mask:
