@@ -191,3 +191,18 @@ def test_missing_gl_backend_is_one_clear_sentence():
     )
     assert "GLBackendError Could not create an OpenGL context with MUJOCO_GL='osmesa'" in result.stdout
     assert "apt-get install libosmesa6" in result.stdout
+
+
+def test_close_camera_shows_the_relocate_ball_larger():
+    env = dexvil.make_env("relocate", camera="vil_camera", size=128, frames=1)
+    env.reset(seed=0)
+
+    def ball_pixels(image: np.ndarray) -> int:  # the ball is the only strongly blue thing (the floor is grey-blue)
+        r, g, b = (image[..., i].astype(int) for i in range(3))
+        return int(((b > r + 50) & (b > g + 50)).sum())
+
+    far, close = ball_pixels(env.render_frame("vil_camera")), ball_pixels(env.render_frame("close"))
+    assert far > 0 and close >= 2 * far, (far, close)
+    with pytest.raises(ValueError, match="Unknown camera 'close' for task 'door'"):
+        dexvil.make_env("door", camera="close", size=SIZE)
+    env.close()

@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from dexvil.algos.bc import random_shift
-from dexvil.models import ModelConfig, VisuomotorPolicy
+from dexvil.models import ModelConfig, SpatialSoftmax, VisuomotorPolicy
 
 
 def _inputs(batch, frames, size, seed=0):
@@ -66,6 +66,59 @@ def test_bad_options_are_clear():
         ModelConfig(image_size=32, proprio_dim=1, touch_dim=1, action_dim=1, fusion="middle")
     with pytest.raises(ValueError, match="Unknown loss"):
         ModelConfig(image_size=32, proprio_dim=1, touch_dim=1, action_dim=1, loss="l1")
+    with pytest.raises(ValueError, match="Unknown encoder 'resnet'"):
+        ModelConfig(image_size=32, proprio_dim=1, touch_dim=1, action_dim=1, encoder="resnet")
+
+
+def test_spatial_softmax_finds_a_peak():
+    layer = SpatialSoftmax(in_channels=1, keypoints=1, height=9, width=17)
+    with torch.no_grad():
+        layer.to_keypoints.weight.fill_(1.0)
+        layer.to_keypoints.bias.zero_()
+        layer.log_temperature.fill_(-3.0)  # sharp
+    maps = torch.zeros(2, 1, 9, 17)
+    maps[0, 0, 0, 16] = 1.0  # top right
+    maps[1, 0, 4, 4] = 1.0  # centre row, a quarter across
+    assert torch.allclose(layer(maps), torch.tensor([[1.0, -1.0], [-0.5, 0.0]]), atol=1e-3)
+
+
+@pytest.mark.parametrize("fusion", ["late", "early"])
+def test_spatial_softmax_policy_shapes(fusion):
+    config = ModelConfig(image_size=64, proprio_dim=59, touch_dim=21, action_dim=28, fusion=fusion,
+                         encoder="spatial-softmax", keypoints=16)
+    model = VisuomotorPolicy(config)
+    assert model(*_inputs(2, 3, 64)).shape == (2, 28)
+    assert sum(isinstance(m, torch.nn.MaxPool2d) for m in model.encoder) == 2
+    assert model.features[2].in_features == 2 * 16 * (3 if fusion == "late" else 1)
+
+
+def test_spatial_softmax_policy_learns_where_a_small_dot_is():
+    """What relocate needs: regress the position of a 2-px object from pixels."""
+    generator = torch.Generator().manual_seed(0)
+    config = ModelConfig(image_size=32, proprio_dim=1, touch_dim=1, action_dim=2, frames=1, use_proprio=False,
+                         use_touch=False, encoder="spatial-softmax", keypoints=8, loss="mse")
+    torch.manual_seed(0)
+    model = VisuomotorPolicy(config)
+    optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
+
+    def batch(n):
+        where = torch.randint(2, 30, (n, 2), generator=generator)
+        rgb = torch.zeros(n, 1, 32, 32, 3, dtype=torch.uint8)
+        for i, (row, col) in enumerate(where.tolist()):
+            rgb[i, 0, row:row + 2, col:col + 2] = 255
+        return rgb, (where.float() - 16) / 16
+
+    for _ in range(150):
+        rgb, target = batch(32)
+        loss = model.loss(model(rgb), target)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    model.eval()
+    rgb, target = batch(64)
+    with torch.no_grad():
+        error = (model(rgb) - target).abs().mean().item()
+    assert error < 0.03, f"mean error {error:.3f} of the [-1, 1] range (guessing the centre gives ~0.45)"
 
 
 def test_random_shift_moves_all_frames_of_a_sample_together():

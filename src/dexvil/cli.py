@@ -216,7 +216,8 @@ def _train(args: argparse.Namespace) -> int:
     from dexvil.algos.dagger import BetaSchedule, DaggerConfig, run_dagger
 
     options = PolicyOptions(camera=args.camera, frames=args.frames, fusion=args.fusion, touch=not args.no_touch,
-                            proprio=not args.no_proprio, loss=args.loss)
+                            proprio=not args.no_proprio, loss=args.loss, encoder=args.encoder,
+                            keypoints=args.keypoints)
     config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, device=args.device,
                          precision=args.precision, augment=args.augment, eval_every=args.eval_every,
                          eval_episodes=args.eval_episodes, eval_workers=args.workers, eval_seed=args.eval_seed,
@@ -384,6 +385,9 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--no-proprio", action="store_true", help="do not feed proprioception")
     train.add_argument("--loss", default="nll", choices=("nll", "mse"),
                        help="nll: Gaussian NLL with learned log-std (the authors'); mse")
+    train.add_argument("--encoder", default="flatten", choices=("flatten", "spatial-softmax"),
+                       help="flatten: the paper's CNN (default); spatial-softmax: learned keypoints' (x, y) per frame")
+    train.add_argument("--keypoints", type=int, default=32, help="spatial-softmax keypoints per frame (default: 32)")
     train.add_argument("--compile", action="store_true", help="torch.compile the network")
     dagger = train.add_argument_group("DAgger (--algo dagger)")
     dagger.add_argument("--task", choices=list(TASKS), help="task whose expert labels the student's states")

@@ -100,6 +100,7 @@ class VisualHandEnv(gymnasium.Env):
         self.observation_space = spaces.Dict(self._observation_spaces())
 
         self._renderer = create_renderer(self.model, size, quality) if camera else None
+        self._camera_view = self._view(camera) if camera else None
         self._ring = np.zeros((frames, size, size, 3), np.uint8) if camera else None
         self._head = 0
         self._steps = 0
@@ -199,12 +200,23 @@ class VisualHandEnv(gymnasium.Env):
             raise ValueError("This env has no camera (camera=None): it renders nothing.")
         camera = camera or self.camera
         check_camera(self.task, camera)
-        self._renderer.update_scene(self.data, camera=camera)
+        self._renderer.update_scene(self.data, camera=self._view(camera))
         return self._renderer.render()
 
     # -------------------------------------------------------------- helpers
+    def _view(self, camera: str) -> str | mujoco.MjvCamera:
+        """What `update_scene` takes for `camera`: its XML name, or a free camera for an added one."""
+        free = self.task.free_camera(camera)
+        if free is None:
+            return camera
+        view = mujoco.MjvCamera()
+        view.type = mujoco.mjtCamera.mjCAMERA_FREE
+        view.lookat[:] = free.lookat
+        view.distance, view.azimuth, view.elevation = free.distance, free.azimuth, free.elevation
+        return view
+
     def _render_into(self, slot: int) -> None:
-        self._renderer.update_scene(self.data, camera=self.camera)
+        self._renderer.update_scene(self.data, camera=self._camera_view)
         self._renderer.render(out=self._ring[slot])
 
     def _observation(self) -> dict[str, np.ndarray]:

@@ -2,6 +2,9 @@
 
 Late fusion (default) runs one CNN, shared, over each of the K frames and
 concatenates their features; early fusion stacks the frames as channels. The
+paper flattens the last feature map; the `spatial-softmax` encoder (Levine et
+al. 2016, robomimic's default) instead reduces each of N learned keypoint maps
+to its expected (x, y) image position, which localises small objects. The
 head predicts a Gaussian over normalised actions (mean + a learned log-std);
 acting uses the mean. Normalisation statistics live in the module as buffers.
 """
@@ -14,7 +17,9 @@ import torch
 from torch import nn
 
 FUSIONS = ("late", "early")
+ENCODERS = ("flatten", "spatial-softmax")
 LOSSES = ("nll", "mse")
+_SPATIAL_POOLS = 2  # the keypoint encoder keeps a 1/4-resolution map (the flatten encoder pools to 1/8)
 _STD_FLOOR = 1e-3  # dataset std below this (a joint that never moves) is treated as this
 
 
@@ -37,11 +42,17 @@ class ModelConfig:
     hidden_dim: int = 128
     """Width of the fused layer is hidden_dim + the proprio and touch sizes (the authors' 128 + p)."""
     dropout: float = 0.2
+    """Before the feature layer of the flatten encoder (keypoint coordinates are not dropped)."""
     loss: str = "nll"
+    encoder: str = "flatten"
+    """flatten: the paper's; spatial-softmax: `keypoints` expected (x, y) positions per frame."""
+    keypoints: int = 32
 
     def __post_init__(self) -> None:
         if self.fusion not in FUSIONS:
             raise ValueError(f"Unknown fusion {self.fusion!r}: choose one of {', '.join(FUSIONS)}.")
+        if self.encoder not in ENCODERS:
+            raise ValueError(f"Unknown encoder {self.encoder!r}: choose one of {', '.join(ENCODERS)}.")
         if self.loss not in LOSSES:
             raise ValueError(f"Unknown loss {self.loss!r}: choose one of {', '.join(LOSSES)}.")
         if self.frames < 1:
@@ -55,14 +66,31 @@ class ModelConfig:
         return cls(**{**values, "channels": tuple(values["channels"])})
 
 
-def conv_encoder(in_channels: int, channels: tuple[int, ...]) -> nn.Sequential:
+def conv_encoder(in_channels: int, channels: tuple[int, ...], pools: int) -> nn.Sequential:
+    """3×3 conv + batch-norm + ReLU per entry of `channels`, 2×2 max-pooled after the first `pools` of them."""
     layers: list[nn.Module] = []
     for i, out_channels in enumerate(channels):
         layers += [nn.Conv2d(in_channels, out_channels, 3, padding=1), nn.BatchNorm2d(out_channels), nn.ReLU()]
-        if i < len(channels) - 1:
+        if i < pools:
             layers.append(nn.MaxPool2d(2))
         in_channels = out_channels
     return nn.Sequential(*layers)
+
+
+class SpatialSoftmax(nn.Module):
+    """(B, C, H, W) maps → (B, 2N): each of N keypoint maps' softmax-weighted mean (x, y) in [-1, 1]."""
+
+    def __init__(self, in_channels: int, keypoints: int, height: int, width: int) -> None:
+        super().__init__()
+        self.to_keypoints = nn.Conv2d(in_channels, keypoints, 1)
+        self.log_temperature = nn.Parameter(torch.zeros(()))
+        ys, xs = torch.meshgrid(torch.linspace(-1, 1, height), torch.linspace(-1, 1, width), indexing="ij")
+        self.register_buffer("grid", torch.stack([xs.flatten(), ys.flatten()], dim=1), persistent=False)
+
+    def forward(self, maps: torch.Tensor) -> torch.Tensor:
+        logits = self.to_keypoints(maps).flatten(2).float() / self.log_temperature.exp()
+        weights = torch.softmax(logits, dim=2)  # (B, N, H·W)
+        return (weights @ self.grid).flatten(1)
 
 
 class VisuomotorPolicy(nn.Module):
@@ -72,13 +100,19 @@ class VisuomotorPolicy(nn.Module):
         super().__init__()
         self.config = config
         frames_in = 1 if config.fusion == "late" else config.frames
-        self.encoder = conv_encoder(3 * frames_in, config.channels)
+        keypoint_encoder = config.encoder == "spatial-softmax"
+        pools = _SPATIAL_POOLS if keypoint_encoder else len(config.channels) - 1
+        self.encoder = conv_encoder(3 * frames_in, config.channels, pools)
         with torch.no_grad():
             probe = torch.zeros(1, 3 * frames_in, config.image_size, config.image_size)
-            per_pass = self.encoder(probe).flatten(1).shape[1]
+            _, maps, height, width = self.encoder(probe).shape
+        if keypoint_encoder:
+            self.encoder.append(SpatialSoftmax(maps, config.keypoints, height, width))
+            per_pass, dropout = 2 * config.keypoints, nn.Identity()
+        else:
+            per_pass, dropout = maps * height * width, nn.Dropout(config.dropout)
         flat = per_pass * (config.frames if config.fusion == "late" else 1)
-        self.features = nn.Sequential(nn.Flatten(), nn.Dropout(config.dropout), nn.Linear(flat, config.feature_dim),
-                                      nn.Tanh())
+        self.features = nn.Sequential(nn.Flatten(), dropout, nn.Linear(flat, config.feature_dim), nn.Tanh())
         side = config.proprio_dim * config.use_proprio + config.touch_dim * config.use_touch
         self.head = nn.Sequential(
             nn.Linear(config.feature_dim + side, config.hidden_dim + side), nn.Tanh(),

@@ -26,6 +26,20 @@ class ModelField:
 
 
 @dataclass(frozen=True)
+class FreeCamera:
+    """A camera dexvil adds to the shipped scene (not the paper's): MuJoCo's free-camera orbit parameters."""
+
+    lookat: tuple[float, float, float]
+    distance: float
+    azimuth: float
+    elevation: float
+
+
+CLOSE_CAMERA = "close"
+"""An added camera nearer the workspace than `vil_camera` (objects ~1.7× larger); a documented non-paper option."""
+
+
+@dataclass(frozen=True)
 class TaskSpec:
     """Everything dexvil needs to know about one task."""
 
@@ -37,7 +51,7 @@ class TaskSpec:
     success_steps: int
     """An episode succeeds when the goal is achieved on more than this many steps."""
     cameras: tuple[str, ...]
-    """Cameras in the shipped XML; `vil_camera` is the paper's."""
+    """Cameras the task renders from: the shipped XML's (`vil_camera` is the paper's) and `added_cameras`."""
     robot_dof: int
     """The first `robot_dof` joints (qpos and qvel entries) belong to the arm and hand."""
     touch_sensors: tuple[int, ...]
@@ -47,6 +61,12 @@ class TaskSpec:
     action_dim: int
     randomised: tuple[ModelField, ...]
     """Model parameters drawn at reset, stored with qpos/qvel in a sim state."""
+    added_cameras: tuple[tuple[str, FreeCamera], ...] = ()
+    """Cameras that are not in the XML (names also listed in `cameras`)."""
+
+    def free_camera(self, name: str) -> FreeCamera | None:
+        """The added camera called `name`, or None for one of the XML's."""
+        return dict(self.added_cameras).get(name)
 
     @property
     def robot_qpos_indices(self) -> tuple[int, ...]:
@@ -111,12 +131,15 @@ TASKS: dict[str, TaskSpec] = {
             env_id="AdroitHandRelocateSparse-v1",
             horizon=200,
             success_steps=25,
-            cameras=("vil_camera", "fixed"),
+            cameras=("vil_camera", "fixed", CLOSE_CAMERA),
             robot_dof=30,
             touch_sensors=_touch(20),
             state_dim=39,
             action_dim=30,
             randomised=(ModelField("body", "Object", "pos"), ModelField("site", "target", "pos")),
+            # Looks down at the ball's and target's ranges from half vil_camera's distance, steeper.
+            added_cameras=((CLOSE_CAMERA, FreeCamera(lookat=(0.0, 0.08, 0.12), distance=1.0, azimuth=90.0,
+                                                     elevation=-60.0)),),
         ),
     )
 }

@@ -58,6 +58,9 @@ class PolicyOptions:
     touch: bool = True
     proprio: bool = True
     loss: str = "nll"
+    encoder: str = "flatten"
+    """flatten: the paper's CNN head; spatial-softmax: learned keypoints (see `models`)."""
+    keypoints: int = 32
 
 
 @dataclass(frozen=True)
@@ -275,7 +278,8 @@ def _run_config(out: Path, env_args: dict, options: PolicyOptions, config: Train
     spec = get_task(env_args["task"])
     model = ModelConfig(image_size=env_args["size"], proprio_dim=spec.proprio_dim, touch_dim=len(spec.touch_sensors),
                         action_dim=spec.action_dim, frames=options.frames, fusion=options.fusion,
-                        use_proprio=options.proprio, use_touch=options.touch, loss=options.loss)
+                        use_proprio=options.proprio, use_touch=options.touch, loss=options.loss,
+                        encoder=options.encoder, keypoints=options.keypoints)
     env = EnvConfig(task=spec.name, camera=camera, size=env_args["size"], frames=options.frames,
                     touch="binary" if options.touch else "off", quality=env_args["quality"])
     return RunConfig(model=model, env=env, dataset_env_args=env_args, train=asdict(config))
