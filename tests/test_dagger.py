@@ -10,6 +10,7 @@ from dexvil.algos.bc import TrainConfig, train_bc
 from dexvil.algos.dagger import BetaSchedule, DaggerConfig, run_dagger
 from dexvil.cli import main
 from dexvil.experts import load_expert
+from dexvil.policy import read_run_config
 
 TINY = DaggerConfig(task="door", rounds=3, episodes_per_round=2, epochs_per_round=1, size=32, workers=2,
                     eval_episodes=1, schedule=BetaSchedule(decay=0.5))
@@ -72,12 +73,16 @@ def test_init_dataset_is_round_zero(door_dataset, tmp_path, capsys):
     out = tmp_path / "from_bc"
     assert main(["train", "--algo", "dagger", "--task", "door", "--init-dataset", str(door_dataset), "--out", str(out),
                  "--rounds", "2", "--episodes-per-round", "1", "--epochs-per-round", "1", "--batch-size", "64",
-                 "--eval-episodes", "1", "--workers", "1"]) == 0
+                 "--eval-episodes", "1", "--workers", "1", "--camera", "fixed"]) == 0
     assert "2 DAgger rounds, 4 trajectories" in capsys.readouterr().out
+    assert read_run_config(out).env.camera == "fixed", "the student learns from, and rolls out with, --camera"
     with h5py.File(out / "data.hdf5") as file:
         added = file["data/demo_3"]
         assert added.attrs["seed"] == 3 and added.attrs["beta"] == pytest.approx(0.2)
         assert added["obs/fixed_image"].shape == (200, 32, 32, 3), "new rounds record every camera of the dataset"
+    assert main(["train", "--algo", "dagger", "--task", "door", "--init-dataset", str(door_dataset), "--camera",
+                 "close", "--out", str(tmp_path / "other")]) == 2
+    assert "--camera close is not in --init-dataset, which has vil_camera, fixed" in capsys.readouterr().err
     assert main(["train", "--algo", "dagger", "--out", str(out)]) == 2
     assert "--algo dagger needs --task" in capsys.readouterr().err
 

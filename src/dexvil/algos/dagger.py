@@ -113,10 +113,14 @@ def run_dagger(
             env_args = read_env_args(file)
         if env_args["task"] != config.task:
             raise ValueError(f"--init-dataset holds {env_args['task']} episodes, not {config.task}.")
-        config = replace(config, size=env_args["size"], camera=env_args["cameras"][0])
         cameras = tuple(env_args["cameras"])  # new rounds record every camera the dataset has
+        camera = options.camera or cameras[0]
+        if camera not in cameras:
+            raise ValueError(f"--camera {camera} is not in --init-dataset, which has {', '.join(cameras)}.")
+        config = replace(config, size=env_args["size"], camera=camera)
     else:
         cameras = (config.camera,)
+    options = replace(options, camera=config.camera)  # the student sees what its rollouts render
     history = _history(out)
     expert = load_expert(config.task, config.variant)
     collection = CollectConfig(task=config.task, episodes=config.episodes_per_round, out=dataset,
@@ -165,7 +169,8 @@ def _roll_out(config: DaggerConfig, collection: CollectConfig, expert, round_ind
         actor = StudentPolicy.load(out)
     frames = read_run_config(out).env.frames if (out / "config.json").exists() else options.frames
     env = EnvConfig(task=config.task, camera=config.camera, size=config.size, frames=frames, touch="raw")
-    spec = RecordSpec(actor=actor, labeller=expert, cameras=collection.cameras, beta=beta,
+    others = tuple(camera for camera in collection.cameras if camera != config.camera)
+    spec = RecordSpec(actor=actor, labeller=expert, cameras=(config.camera, *others), beta=beta,
                       source=f"dagger round {round_index}")
     with DemoWriter(out / "data.hdf5", collection.env_args()) as writer:
         done = writer.done_indices()
