@@ -238,6 +238,8 @@ def _train(args: argparse.Namespace) -> int:
         print(f"{args.out}: {len(history)} DAgger rounds, {last['trajectories']} trajectories, "
               f"student success {last['success_rate']:.2f} after the last round")
         return 0
+    if args.algo == "visual-rl":
+        return _train_visual_rl(args, options)
     if not args.dataset:
         raise ValueError("--algo bc needs --dataset (collect one with `dexvil collect`).")
     result = train_bc(dataset=Path(args.dataset), out=Path(args.out), options=options, config=config,
@@ -245,6 +247,22 @@ def _train(args: argparse.Namespace) -> int:
     success = "" if result.success_rate is None else f", held-out success {result.success_rate:.2f}"
     print(f"{result.run}: {result.epochs} epochs, {result.steps} steps in {result.train_seconds:.0f} s of training, "
           f"train loss {result.train_loss:.3f}{success}")
+    return 0
+
+
+def _train_visual_rl(args: argparse.Namespace, options) -> int:
+    from dexvil.algos.visual_rl import RLConfig, train_visual_rl
+
+    if not args.task:
+        raise ValueError("--algo visual-rl needs --task.")
+    config = RLConfig(timesteps=args.timesteps, envs=args.envs, n_steps=args.n_steps, batch_size=args.batch_size,
+                      n_epochs=args.ppo_epochs, lr=args.lr, device=args.device, eval_every=args.eval_every,
+                      eval_episodes=args.eval_episodes, eval_workers=args.workers, eval_seed=args.eval_seed,
+                      seed=args.seed, max_minutes=args.max_minutes)
+    result = train_visual_rl(task=args.task, out=Path(args.out), size=args.size, options=options, config=config,
+                             resume=args.resume)
+    success = "" if result.success_rate is None else f", held-out success {result.success_rate:.2f}"
+    print(f"{result.run}: {result.epochs} PPO iterations in {result.train_seconds:.0f} s{success}")
     return 0
 
 
@@ -356,13 +374,14 @@ def _parser() -> argparse.ArgumentParser:
     info.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     info.set_defaults(handler=_dataset_info)
 
-    train = commands.add_parser("train", help="train a visuomotor policy: behaviour cloning or DAgger")
-    train.add_argument("--algo", default="bc", choices=("bc", "dagger"),
-                       help="bc: on --dataset; dagger: rounds of β-mixture rollouts labelled by the expert")
+    train = commands.add_parser("train", help="train a visuomotor policy: behaviour cloning, DAgger or visual RL")
+    train.add_argument("--algo", default="bc", choices=("bc", "dagger", "visual-rl"),
+                       help="bc: on --dataset; dagger: rounds of β-mixture rollouts labelled by the expert; "
+                       "visual-rl: PPO on the task's shaped reward (needs dexvil[rl])")
     train.add_argument("--dataset", help="HDF5 dataset of demonstrations (bc)")
     train.add_argument("--out", required=True, help="run folder: config.json, metrics.jsonl, checkpoint/")
     train.add_argument("--resume", action="store_true",
-                       help="bc: continue the run in --out from its last checkpoint (dagger always resumes)")
+                       help="bc, visual-rl: continue the run in --out from its last checkpoint (dagger always resumes)")
     train.add_argument("--epochs", type=int, default=20, help="bc: passes over the training split (default: 20)")
     train.add_argument("--batch-size", type=int, default=128, help="samples per gradient step (default: 128)")
     train.add_argument("--lr", type=float, default=3e-4, help="Adam learning rate (default: 3e-4)")
@@ -389,8 +408,10 @@ def _parser() -> argparse.ArgumentParser:
                        help="flatten: the paper's CNN (default); spatial-softmax: learned keypoints' (x, y) per frame")
     train.add_argument("--keypoints", type=int, default=32, help="spatial-softmax keypoints per frame (default: 32)")
     train.add_argument("--compile", action="store_true", help="torch.compile the network")
+    train.add_argument("--task", choices=list(TASKS), help="dagger, visual-rl: the task (bc reads it from --dataset)")
+    train.add_argument("--size", type=int, default=128,
+                       help="dagger, visual-rl: camera frame size of new rollouts (default: 128)")
     dagger = train.add_argument_group("DAgger (--algo dagger)")
-    dagger.add_argument("--task", choices=list(TASKS), help="task whose expert labels the student's states")
     dagger.add_argument("--rounds", type=int, default=10, help="rounds, round 0 included (default: 10)")
     dagger.add_argument("--episodes-per-round", type=int, default=50, help="new trajectories per round (default: 50)")
     dagger.add_argument("--epochs-per-round", type=int, default=10, help="training epochs per round (default: 10)")
@@ -401,7 +422,11 @@ def _parser() -> argparse.ArgumentParser:
                         help="exponential: β0·decay^k (default); linear: β0 − decay·k; 0 below 0.01")
     dagger.add_argument("--init-dataset", help="use this dataset as round 0 instead of collecting expert data")
     dagger.add_argument("--init-checkpoint", help="a BC run trained on --init-dataset: round 0's student")
-    dagger.add_argument("--size", type=int, default=128, help="camera frame size of new rollouts (default: 128)")
+    rl = train.add_argument_group("visual RL (--algo visual-rl; --batch-size, --lr, --eval-every count PPO iterations)")
+    rl.add_argument("--timesteps", type=int, default=200_000, help="env steps in all (default: 200000)")
+    rl.add_argument("--envs", type=int, default=2, help="parallel environments (default: 2)")
+    rl.add_argument("--n-steps", type=int, default=512, help="env steps per environment and iteration (default: 512)")
+    rl.add_argument("--ppo-epochs", type=int, default=5, help="passes over each rollout (default: 5)")
     train.set_defaults(handler=_train)
 
     evaluate_run = commands.add_parser("eval", help="success rate of a trained run on held-out seeds")

@@ -133,6 +133,11 @@ class VisuomotorPolicy(nn.Module):
 
     def forward(self, rgb: torch.Tensor, proprio: torch.Tensor | None = None,
                 touch: torch.Tensor | None = None) -> torch.Tensor:
+        return self.head(self.fuse(rgb, proprio, touch))
+
+    def fuse(self, rgb: torch.Tensor, proprio: torch.Tensor | None = None,
+             touch: torch.Tensor | None = None) -> torch.Tensor:
+        """The head's input: image features, normalised proprio and touch, concatenated."""
         batch, frames, height, width, _ = rgb.shape
         images = rgb.permute(0, 1, 4, 2, 3).float().div_(255.0)  # (B, K, 3, H, W)
         if self.config.fusion == "late":
@@ -146,7 +151,11 @@ class VisuomotorPolicy(nn.Module):
             parts.append((proprio - self.proprio_mean) / self.proprio_std)
         if self.config.use_touch:
             parts.append(touch)
-        return self.head(torch.cat(parts, dim=1).to(parts[0].dtype))
+        return torch.cat(parts, dim=1).to(parts[0].dtype)
+
+    @property
+    def fused_dim(self) -> int:
+        return self.head[0].in_features
 
     def normalise_action(self, action: torch.Tensor) -> torch.Tensor:
         return (action - self.action_mean) / self.action_std

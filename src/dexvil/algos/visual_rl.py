@@ -1,0 +1,297 @@
+"""Visual RL baseline (the paper's Fig. 4 "Visual-RL"): PPO on the student's own network and observations.
+
+stable-baselines3's PPO (the optional extra `dexvil[rl]`) trains the same
+`VisuomotorPolicy` from the task's v0 shaped reward: its CNN and feature layer
+are PPO's shared features extractor, the head's hidden layer is the policy's
+MLP and the head's output layer its action layer. Proprioception is normalised
+by a running mean (SB3's `VecNormalize`). After every PPO iteration the policy
+is written back into a `VisuomotorPolicy` checkpoint, so `dexvil eval RUN`,
+`dexvil plot RUN` and the held-out success read the same as for BC and DAgger.
+
+A run folder is a BC-style run: config.json, metrics.jsonl (one line per PPO
+iteration, with trajectories and wall time), checkpoint/ (model.safetensors of
+the student; PPO's networks, optimizer and normaliser in trainer.pt and
+optimizer.pt, read weights-only). Rerunning with `resume=True` continues.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from torch import nn
+from tqdm.auto import tqdm
+
+from dexvil.algos.bc import PolicyOptions, TrainResult, evaluate_model, resolve_device
+from dexvil.errors import DexvilError
+from dexvil.models import ModelConfig, VisuomotorPolicy
+from dexvil.policy import (
+    RunConfig,
+    load_training_state,
+    read_run_config,
+    save_checkpoint,
+    write_run_config,
+)
+from dexvil.rollout import EnvConfig
+from dexvil.tasks import get_task
+
+try:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+except ImportError as error:  # pragma: no cover - depends on the installed extras
+    raise DexvilError(
+        "The visual RL baseline needs stable-baselines3: pip install 'dexvil[rl]'."
+    ) from error
+
+_PROPRIO = "proprio"
+
+
+@dataclass(frozen=True)
+class RLConfig:
+    """PPO settings and the run's budget."""
+
+    timesteps: int = 200_000
+    envs: int = 2
+    """Parallel environments (subprocesses when > 1)."""
+    n_steps: int = 512
+    """Env steps per environment and PPO iteration."""
+    batch_size: int = 256
+    n_epochs: int = 5
+    lr: float = 3e-4
+    gamma: float = 0.995
+    gae_lambda: float = 0.97
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    device: str = "auto"
+    eval_every: int = 0
+    """Evaluate the student every this many PPO iterations (0: only after the last)."""
+    eval_episodes: int = 0
+    eval_workers: int = 1
+    eval_seed: int = 10000
+    seed: int = 0
+    max_minutes: float | None = None
+
+
+class VisuomotorExtractor(BaseFeaturesExtractor):
+    """PPO's features: a `VisuomotorPolicy`'s fused image, proprio and touch features."""
+
+    def __init__(self, observation_space: spaces.Dict, model_config: dict) -> None:
+        config = ModelConfig.from_dict(model_config)
+        model = VisuomotorPolicy(config)
+        super().__init__(observation_space, features_dim=model.fused_dim)
+        self.model = model
+
+    def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        return self.model.fuse(obs["rgb"], obs.get(_PROPRIO), obs.get("touch"))
+
+
+def train_visual_rl(
+    *,
+    task: str,
+    out: Path,
+    size: int = 64,
+    options: PolicyOptions = PolicyOptions(),
+    config: RLConfig = RLConfig(),
+    resume: bool = False,
+    progress: bool = True,
+) -> TrainResult:
+    """Train (or resume) PPO on `task`'s shaped reward in `out`; returns the final metrics."""
+    out = Path(out)
+    device = resolve_device(config.device)
+    run_config = _checked_run_config(out, student_run_config(task, size, options, config), resume)
+    venv = _vec_env(run_config.env, config)
+    ppo = _ppo(venv, run_config.model, config, device)
+    progress_state = {"epoch": 0, "step": 0, "timesteps": 0, "trajectories": 0, "train_seconds": 0.0,
+                      "wall_seconds": 0.0}
+    if resume:
+        progress_state = _restore(out, ppo, venv)
+    else:
+        write_run_config(out, run_config)
+        (out / "metrics.jsonl").unlink(missing_ok=True)
+    venv.seed(config.seed + progress_state["epoch"])
+    counter = _EpisodeCounter()
+    per_iteration = config.n_steps * config.envs
+    last: dict = {}
+    bar = tqdm(total=config.timesteps, initial=progress_state["timesteps"], desc=f"PPO {task}", unit="step",
+               disable=not progress, dynamic_ncols=True)
+    try:
+        while progress_state["timesteps"] < config.timesteps and not _out_of_time(progress_state, config):
+            start = time.perf_counter()
+            ppo.learn(per_iteration, callback=counter, reset_num_timesteps=False, progress_bar=False)
+            episodes = counter.take()
+            progress_state["epoch"] += 1
+            progress_state["step"] += config.n_epochs * -(-per_iteration // config.batch_size)
+            progress_state["timesteps"] = int(ppo.num_timesteps)
+            progress_state["trajectories"] += len(episodes)
+            progress_state["train_seconds"] += time.perf_counter() - start
+            student = export_student(ppo, venv, run_config.model)
+            last = {**{k: progress_state[k] for k in ("epoch", "step", "timesteps", "trajectories", "train_seconds")},
+                    "samples": progress_state["timesteps"],
+                    "train_loss": ppo.logger.name_to_value.get("train/loss"), "episode_return": _mean([r for r, _ in episodes]),
+                    "train_success": _mean([float(s) for _, s in episodes])}
+            final = progress_state["timesteps"] >= config.timesteps or _out_of_time(progress_state, config)
+            if config.eval_episodes and ((config.eval_every and progress_state["epoch"] % config.eval_every == 0)
+                                         or final):
+                summary = evaluate_model(student, run_config.env, config.eval_episodes, config.eval_seed,
+                                         config.eval_workers)
+                last |= {"success_rate": summary.success_rate, "success_ci95": summary.success_ci95,
+                         "eval_episodes": summary.episodes}
+            progress_state["wall_seconds"] += time.perf_counter() - start
+            last["wall_seconds"] = progress_state["wall_seconds"]
+            _save(out, ppo, venv, student, progress_state)
+            with (out / "metrics.jsonl").open("a") as metrics:
+                metrics.write(json.dumps(last) + "\n")
+            bar.update(per_iteration)
+            returns = {} if last["episode_return"] is None else {"return": f"{last['episode_return']:.1f}"}
+            bar.set_postfix(episodes=progress_state["trajectories"], **returns)
+    except KeyboardInterrupt:
+        raise KeyboardInterrupt(
+            f"interrupted: the last checkpoint (PPO iteration {progress_state['epoch']}) is in {out}; "
+            "rerun with --resume to continue."
+        ) from None
+    finally:
+        bar.close()
+        venv.close()
+    return TrainResult(run=out, epochs=progress_state["epoch"], steps=progress_state["step"],
+                       train_loss=last.get("train_loss") or float("nan"), valid_loss=None, success_rate=last.get("success_rate"),
+                       success_ci95=last.get("success_ci95"), eval_episodes=last.get("eval_episodes", 0),
+                       train_seconds=progress_state["train_seconds"])
+
+
+def export_student(ppo: PPO, venv: VecNormalize, model_config: ModelConfig) -> VisuomotorPolicy:
+    """The PPO policy as a `VisuomotorPolicy` (mean action; proprio normalisation from the running stats)."""
+    policy = ppo.policy
+    student = VisuomotorPolicy(model_config)
+    state = {k: v for k, v in policy.features_extractor.model.state_dict().items() if not k.startswith("head.")}
+    hidden, output = policy.mlp_extractor.policy_net[0], policy.action_net
+    state |= {"head.0.weight": hidden.weight, "head.0.bias": hidden.bias, "head.2.weight": output.weight,
+              "head.2.bias": output.bias, "log_std": policy.log_std}
+    if model_config.use_proprio:
+        rms = venv.obs_rms[_PROPRIO]
+        state |= {"proprio_mean": torch.as_tensor(rms.mean, dtype=torch.float32),
+                  "proprio_std": torch.as_tensor(np.sqrt(rms.var + venv.epsilon), dtype=torch.float32)}
+    student.load_state_dict({k: v.detach().float().cpu() for k, v in state.items()})
+    return student.eval()
+
+
+# ---------------------------------------------------------------- internals
+class _EpisodeCounter(BaseCallback):
+    """Collects (return, success) of the episodes that finish during PPO's rollouts."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.episodes: list[tuple[float, bool]] = []
+
+    def _on_step(self) -> bool:
+        for done, info in zip(self.locals["dones"], self.locals["infos"]):
+            if done:
+                self.episodes.append((float(info["episode"]["r"]), bool(info["episode_success"])))
+        return True
+
+    def take(self) -> list[tuple[float, bool]]:
+        episodes, self.episodes = self.episodes, []
+        return episodes
+
+
+def _make_env(env: EnvConfig):
+    from gymnasium.wrappers import RecordEpisodeStatistics
+
+    from dexvil.rewards import ShapedReward
+
+    torch.set_num_threads(1)
+    return RecordEpisodeStatistics(ShapedReward(env.make()))
+
+
+def _env_factory(env: EnvConfig):
+    return lambda: _make_env(env)
+
+
+def _vec_env(env: EnvConfig, config: RLConfig) -> VecNormalize:
+    factories = [_env_factory(env) for _ in range(config.envs)]
+    venv = SubprocVecEnv(factories, start_method="spawn") if config.envs > 1 else DummyVecEnv(factories)
+    keys = [_PROPRIO] if env.proprio else []
+    return VecNormalize(venv, norm_obs=bool(keys), norm_obs_keys=keys or None, norm_reward=True,
+                        gamma=config.gamma)
+
+
+def _ppo(venv: VecNormalize, model_config: ModelConfig, config: RLConfig, device: torch.device) -> PPO:
+    hidden = model_config.hidden_dim + (model_config.proprio_dim * model_config.use_proprio
+                                        + model_config.touch_dim * model_config.use_touch)
+    policy_kwargs = {"features_extractor_class": VisuomotorExtractor,
+                     "features_extractor_kwargs": {"model_config": model_config.as_dict()},
+                     "net_arch": {"pi": [hidden], "vf": [hidden]}, "activation_fn": nn.Tanh,
+                     "share_features_extractor": True, "normalize_images": False}
+    if device.type == "cpu":
+        torch.set_num_threads(os.cpu_count() or 1)
+    return PPO("MultiInputPolicy", venv, n_steps=config.n_steps, batch_size=config.batch_size,
+               n_epochs=config.n_epochs, learning_rate=config.lr, gamma=config.gamma, gae_lambda=config.gae_lambda,
+               clip_range=config.clip_range, ent_coef=config.ent_coef, seed=config.seed, device=device,
+               policy_kwargs=policy_kwargs, verbose=0)
+
+
+def student_run_config(task: str, size: int, options: PolicyOptions, config: RLConfig) -> RunConfig:
+    """The run config of a visual RL student (no dropout: PPO's rollouts use the network in eval mode)."""
+    spec = get_task(task)
+    model = ModelConfig(image_size=size, proprio_dim=spec.proprio_dim, touch_dim=len(spec.touch_sensors),
+                        action_dim=spec.action_dim, frames=options.frames, fusion=options.fusion,
+                        use_proprio=options.proprio, use_touch=options.touch, dropout=0.0,
+                        encoder=options.encoder, keypoints=options.keypoints)
+    env = EnvConfig(task=spec.name, camera=options.camera or "vil_camera", size=size, frames=options.frames,
+                    touch="binary" if options.touch else "off", proprio=options.proprio)
+    return RunConfig(model=model, env=env, dataset_env_args={}, train={"algo": "visual-rl", **asdict(config)})
+
+
+def _checked_run_config(out: Path, fresh: RunConfig, resume: bool) -> RunConfig:
+    exists = (out / "config.json").exists()
+    if not resume and exists:
+        raise DexvilError(f"{out} already holds a run: pass --resume to continue it, or choose a new --out.")
+    if resume and not exists:
+        raise DexvilError(f"{out} has no run to resume: drop --resume to start one.")
+    if resume:
+        stored = read_run_config(out)
+        if (stored.model, stored.env) != (fresh.model, fresh.env):
+            raise DexvilError(f"{out} was trained with other model or env options; resume it with its own "
+                              "options, or choose a new --out.")
+    return fresh
+
+
+def _save(out: Path, ppo: PPO, venv: VecNormalize, student: VisuomotorPolicy, progress_state: dict) -> None:
+    rms = venv.obs_rms.get(_PROPRIO) if venv.norm_obs else None
+    normaliser = {"ret_mean": float(venv.ret_rms.mean), "ret_var": float(venv.ret_rms.var),
+                  "ret_count": float(venv.ret_rms.count)}
+    if rms is not None:
+        normaliser |= {"obs_mean": torch.as_tensor(rms.mean), "obs_var": torch.as_tensor(rms.var),
+                       "obs_count": float(rms.count)}
+    trainer = {**progress_state, "ppo_policy": ppo.policy.state_dict(), "normaliser": normaliser}
+    save_checkpoint(out, student, ppo.policy.optimizer, trainer)
+
+
+def _restore(out: Path, ppo: PPO, venv: VecNormalize) -> dict:
+    optimizer_state, trainer = load_training_state(out)
+    ppo.policy.load_state_dict(trainer.pop("ppo_policy"))
+    ppo.policy.optimizer.load_state_dict(optimizer_state)
+    normaliser = trainer.pop("normaliser")
+    venv.ret_rms.mean, venv.ret_rms.var, venv.ret_rms.count = (normaliser["ret_mean"], normaliser["ret_var"],
+                                                               normaliser["ret_count"])
+    if "obs_mean" in normaliser:
+        rms = venv.obs_rms[_PROPRIO]
+        rms.mean, rms.var, rms.count = (normaliser["obs_mean"].numpy(), normaliser["obs_var"].numpy(),
+                                        normaliser["obs_count"])
+    ppo.num_timesteps = trainer["timesteps"]
+    return trainer
+
+
+def _out_of_time(progress_state: dict, config: RLConfig) -> bool:
+    return bool(config.max_minutes and progress_state["train_seconds"] >= 60 * config.max_minutes)
+
+
+def _mean(values: list[float]) -> float | None:
+    return float(np.mean(values)) if values else None

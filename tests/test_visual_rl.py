@@ -1,0 +1,74 @@
+"""The visual RL baseline: PPO on the student's network, exported as a `VisuomotorPolicy` run."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+pytest.importorskip("stable_baselines3")
+
+from dexvil.algos.visual_rl import RLConfig, export_student, train_visual_rl  # noqa: E402
+from dexvil.cli import main  # noqa: E402
+from dexvil.policy import StudentPolicy, load_model, read_run_config  # noqa: E402
+
+TINY = RLConfig(timesteps=64, envs=1, n_steps=32, batch_size=32, n_epochs=1)
+
+
+@pytest.fixture(scope="module")
+def rl_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rl") / "ppo"
+    result = train_visual_rl(task="door", out=out, size=32, config=TINY, progress=False)
+    return out, result
+
+
+def test_ppo_trains_the_students_network_and_writes_a_run(rl_run):
+    out, result = rl_run
+    assert result.epochs == 2 and result.steps == 2
+    lines = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [m["timesteps"] for m in lines] == [32, 64]
+    assert all(np.isfinite(m["train_loss"]) and m["wall_seconds"] >= m["train_seconds"] for m in lines)
+    config = read_run_config(out)
+    assert config.train["algo"] == "visual-rl" and config.env.camera == "vil_camera" and config.model.dropout == 0
+    _, model = load_model(out)
+    assert model.features[2].in_features == 3 * 32 * 4 * 4, "the paper's network, as for BC"
+
+
+def test_exported_student_acts_like_ppos_deterministic_policy():
+    from dexvil.algos.bc import PolicyOptions
+    from dexvil.algos.visual_rl import _ppo, _vec_env, student_run_config
+
+    run_config = student_run_config("door", 32, PolicyOptions(), TINY)
+    venv = _vec_env(run_config.env, TINY)
+    ppo = _ppo(venv, run_config.model, TINY, torch.device("cpu"))
+    ppo.learn(32)  # moves weights and the proprio statistics away from their initial values
+    raw = venv.get_original_obs()
+    expected, _ = ppo.predict(venv.normalize_obs(raw), deterministic=True)
+    student = StudentPolicy(export_student(ppo, venv, run_config.model))
+    actual = student.act_batch(raw)
+    assert np.abs(venv.obs_rms["proprio"].mean).max() > 0
+    np.testing.assert_allclose(np.clip(actual, -1, 1), expected, atol=1e-4)
+    venv.close()
+
+
+def test_resume_continues_from_the_checkpoint(rl_run, tmp_path):
+    out, _ = rl_run
+    copy = tmp_path / "ppo"
+    import shutil
+
+    shutil.copytree(out, copy)
+    result = train_visual_rl(task="door", out=copy, size=32, config=RLConfig(**{**vars(TINY), "timesteps": 96}),
+                             resume=True, progress=False)
+    lines = [json.loads(line) for line in (copy / "metrics.jsonl").read_text().splitlines()]
+    assert [m["timesteps"] for m in lines] == [32, 64, 96] and result.epochs == 3
+    with pytest.raises(Exception, match="already holds a run: pass --resume"):
+        train_visual_rl(task="door", out=copy, size=32, config=TINY, progress=False)
+
+
+def test_cli_visual_rl_then_eval(tmp_path, capsys):
+    out = tmp_path / "cli_rl"
+    assert main(["train", "--algo", "visual-rl", "--task", "door", "--size", "32", "--timesteps", "64",
+                 "--envs", "2", "--n-steps", "32", "--batch-size", "32", "--ppo-epochs", "1", "--eval-episodes", "1",
+                 "--out", str(out)]) == 0
+    assert "held-out success" in capsys.readouterr().out
+    assert main(["eval", str(out), "--episodes", "1"]) == 0
