@@ -8,9 +8,9 @@ import torch
 
 pytest.importorskip("stable_baselines3")
 
-from dexvil.algos.visual_rl import RLConfig, export_student, train_visual_rl  # noqa: E402
-from dexvil.cli import main  # noqa: E402
-from dexvil.policy import StudentPolicy, load_model, read_run_config  # noqa: E402
+from dexvil.algos.visual_rl import RLConfig, export_student, train_visual_rl
+from dexvil.cli import main
+from dexvil.policy import StudentPolicy, load_model, read_run_config
 
 TINY = RLConfig(timesteps=64, envs=1, n_steps=32, batch_size=32, n_epochs=1)
 

@@ -98,13 +98,13 @@ def train_visual_rl(
     task: str,
     out: Path,
     size: int = 64,
-    options: PolicyOptions = PolicyOptions(),
-    config: RLConfig = RLConfig(),
+    options: PolicyOptions | None = None,
+    config: RLConfig | None = None,
     resume: bool = False,
     progress: bool = True,
 ) -> TrainResult:
     """Train (or resume) PPO on `task`'s shaped reward in `out`; returns the final metrics."""
-    out = Path(out)
+    options, config, out = options or PolicyOptions(), config or RLConfig(), Path(out)
     device = resolve_device(config.device)
     run_config = _checked_run_config(out, student_run_config(task, size, options, config), resume)
     venv = _vec_env(run_config.env, config)
