@@ -266,6 +266,19 @@ def _train_visual_rl(args: argparse.Namespace, options) -> int:
     return 0
 
 
+def _reproduce(args: argparse.Namespace) -> int:
+    from dexvil.plots import plot_reproduction
+    from dexvil.reproduce import reproduce
+
+    results = reproduce(args.experiment, tuple(args.tasks), args.seeds, args.budget, Path(args.out))
+    for result in results:
+        print(f"{result['task']:<9} {result['name']:<22} seed {result['seed']}: success {result['success_rate']:.2f} "
+              f"({result['wall_seconds']:.0f} s)")
+    for path in plot_reproduction(Path(args.out)):
+        print(path)
+    return 0
+
+
 def _eval(args: argparse.Namespace) -> int:
     from dexvil.evaluate import evaluate_policy, record_video
     from dexvil.policy import StudentPolicy, read_run_config
@@ -291,9 +304,13 @@ def _eval(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from dexvil.plots import plot_dagger_curve, plot_learning_curve
+    from dexvil.plots import plot_dagger_curve, plot_learning_curve, plot_reproduction
 
     run = Path(args.run)
+    if not (run / "metrics.jsonl").is_file() and run.is_dir():
+        for path in plot_reproduction(run):
+            print(path)
+        return 0
     print(plot_learning_curve(run, Path(args.out) if args.out else None))
     if (run / "dagger.jsonl").is_file():
         print(plot_dagger_curve(run))
@@ -439,10 +456,25 @@ def _parser() -> argparse.ArgumentParser:
     evaluate_run.add_argument("--video-episodes", type=int, default=3, help="episodes in the video (default: 3)")
     evaluate_run.set_defaults(handler=_eval)
 
-    plot = commands.add_parser("plot", help="learning-curve PNGs of a run (and its DAgger rounds), from its JSON lines")
-    plot.add_argument("run", help="run folder")
-    plot.add_argument("--out", help="PNG path (default: RUN/learning_curve.png)")
+    plot = commands.add_parser("plot", help="PNGs of a run (learning curve, DAgger rounds) or of a `dexvil reproduce` "
+                               "folder (figures, Table I), from its JSON files alone")
+    plot.add_argument("run", help="run folder, or a `dexvil reproduce --out` folder")
+    plot.add_argument("--out", help="PNG path of a run's curve (default: RUN/learning_curve.png)")
     plot.set_defaults(handler=_plot)
+
+    from dexvil.experiments import BUDGETS, EXPERIMENTS
+
+    repro = commands.add_parser("reproduce", help="the paper's Fig. 4, Fig. 5 or Table I as a resumable sweep")
+    repro.add_argument("experiment", choices=EXPERIMENTS,
+                       help="fig4: visual RL vs BC vs DAgger; fig5: touch vs no touch (DAgger); table1: pen, six "
+                       "views × touch (BC on one set of rollouts re-rendered per view)")
+    repro.add_argument("--tasks", nargs="+", default=["door", "pen"], choices=list(TASKS),
+                       help="tasks of fig4/fig5 (default: door pen; table1 is pen)")
+    repro.add_argument("--seeds", type=int, default=3, help="seeds per run (default: 3, the paper's)")
+    repro.add_argument("--budget", default="cpu", choices=list(BUDGETS),
+                       help="smoke: seconds (CI); cpu: a 2-core machine (default); paper: the authors' settings (GPU)")
+    repro.add_argument("--out", required=True, help="results folder; a rerun skips finished runs")
+    repro.set_defaults(handler=_reproduce)
 
     demo = commands.add_parser("demo", help="end to end on a small default: expert, demonstrations, BC, evaluation, video")
     demo.add_argument("--task", default="door", choices=list(TASKS), help="task (default: door)")

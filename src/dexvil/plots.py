@@ -72,3 +72,89 @@ def plot_dagger_curve(run: Path, out: Path | None = None) -> Path:
     figure.savefig(out)
     plt.close(figure)
     return out
+
+
+def plot_reproduction(root: Path) -> list[Path]:
+    """Fig. 4 and Fig. 5 PNGs per task and Table I as markdown, from the result.json files under `root`."""
+    from dexvil.experiments import read_results
+
+    results = read_results(root)
+    if not results:
+        raise FileNotFoundError(f"{root} has no result.json files: run `dexvil reproduce` first.")
+    written = []
+    for experiment in ("fig4", "fig5"):
+        for task in sorted({r["task"] for r in results if r["experiment"] == experiment}):
+            runs = [r for r in results if r["experiment"] == experiment and r["task"] == task]
+            written.append(_plot_curves(runs, Path(root) / experiment / f"{experiment}_{task}.png",
+                                        f"{experiment}: {task}"))
+    table = [r for r in results if r["experiment"] == "table1"]
+    if table:
+        written.append(_write_table1(table, Path(root) / "table1" / "table1.md"))
+    return written
+
+
+def _plot_curves(runs: list[dict], out: Path, title: str) -> Path:
+    """Success (mean ± std over seeds) against trajectories and against wall time, one line per run name."""
+    import numpy as np
+
+    figure, axes = plt.subplots(1, 2, figsize=(10, 3.8), dpi=110, sharey=True)
+    for name in sorted({r["name"] for r in runs}):
+        curves = [r["curve"] for r in runs if r["name"] == name]
+        points = min(len(c) for c in curves)
+        success = np.array([[c[i]["success_rate"] for i in range(points)] for c in curves])
+        for axis, key in zip(axes, ("trajectories", "wall_seconds")):
+            x = np.array([[c[i][key] for i in range(points)] for c in curves]).mean(axis=0)
+            line, = axis.plot(x, success.mean(axis=0), "o-", label=f"{name} ({len(curves)} seed(s))")
+            axis.fill_between(x, success.mean(axis=0) - success.std(axis=0), success.mean(axis=0) + success.std(axis=0),
+                              color=line.get_color(), alpha=0.2)
+    axes[0].set_xlabel("trajectories")
+    axes[1].set_xlabel("wall time (s)")
+    axes[0].set_ylabel("held-out success")
+    axes[0].set_ylim(-0.02, 1.05)
+    axes[0].legend(loc="best", fontsize=8)
+    figure.suptitle(title)
+    figure.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(out)
+    plt.close(figure)
+    return out
+
+
+def _write_table1(runs: list[dict], out: Path) -> Path:
+    """Markdown: success % per pen view, without and with touch, beside the paper's Table I."""
+    import numpy as np
+
+    from dexvil.experiments import PAPER_TABLE1, TABLE1_VIEWS
+
+    def measured(view: str, touch: str) -> str:
+        rates = [r["success_rate"] for r in runs if r["name"] == f"{view}/{touch}"]
+        return f"{100 * np.mean(rates):.0f} (n={len(rates)})" if rates else "–"
+
+    budget = sorted({r["budget"] for r in runs})
+    lines = [f"Table I, pen: held-out success % by viewpoint (budget {', '.join(budget)}; mean over seeds).", "",
+             "| | " + " | ".join(TABLE1_VIEWS) + " |", "|---" * (len(TABLE1_VIEWS) + 1) + "|"]
+    for touch, label in ((False, "without touch"), (True, "with touch")):
+        key = "touch" if touch else "no-touch"
+        lines.append(f"| dexvil, {label} | " + " | ".join(measured(v, key) for v in TABLE1_VIEWS) + " |")
+        lines.append(f"| paper, {label} | " + " | ".join(str(p) for p in PAPER_TABLE1[touch]) + " |")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
+def contact_sheet(dataset: Path, cameras: tuple[str, ...], out: Path, demo: str = "demo_0", step: int = 0) -> Path:
+    """One frame of `demo` from each camera of `dataset`, side by side and labelled."""
+    import h5py
+
+    with h5py.File(dataset, "r") as file:
+        frames = [file[f"data/{demo}/obs/{camera}_image"][step] for camera in cameras]
+    figure, axes = plt.subplots(1, len(cameras), figsize=(2.2 * len(cameras), 2.5), dpi=110)
+    for axis, camera, frame in zip(axes, cameras, frames):
+        axis.imshow(frame, interpolation="nearest")
+        axis.set_title(camera, fontsize=9)
+        axis.axis("off")
+    figure.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(out)
+    plt.close(figure)
+    return out

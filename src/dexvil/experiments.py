@@ -1,0 +1,90 @@
+"""The paper's experiments as data: budgets, and the runs each experiment is made of.
+
+Light to import (no torch, no MuJoCo): the CLI reads it to build its help.
+Runs are executed by `dexvil.reproduce`.
+"""
+
+from __future__ import annotations
+
+import json
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from dexvil.tasks import get_task
+
+EXPERIMENTS = ("fig4", "fig5", "table1")
+TABLE1_VIEWS = ("view_1", "view_2", "view_3", "view_4", "view_5", "vil_camera")
+"""Table I's six pen viewpoints; the sixth is `vil_camera`, the camera of every other experiment (DESIGN.md)."""
+PAPER_TABLE1 = {False: (88, 91, 88, 83, 76, 91), True: (89, 93, 93, 87, 84, 93)}
+"""The paper's Table I, success % per view, without and with touch (contact sensing)."""
+RESULT = "result.json"
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How big each run is."""
+
+    size: int
+    rounds: int
+    """DAgger/BC rounds, round 0 included."""
+    episodes_per_round: int
+    epochs_per_round: int
+    eval_episodes: int
+    rl_timesteps: int
+    rl_n_steps: int
+    rl_envs: int
+    rl_ppo_epochs: int
+    table1_demos: int
+    table1_epochs: int
+    batch_size: int = 128
+    workers: int = 2
+
+
+BUDGETS: dict[str, Budget] = {
+    # Seconds: every code path once, for CI.
+    "smoke": Budget(size=32, rounds=2, episodes_per_round=1, epochs_per_round=1, eval_episodes=1, rl_timesteps=64,
+                    rl_n_steps=32, rl_envs=1, rl_ppo_epochs=1, table1_demos=2, table1_epochs=1, batch_size=64,
+                    workers=1),
+    # One figure for one task in well under 2 hours on a 2-core CPU (see docs/results/README.md for wall times).
+    "cpu": Budget(size=64, rounds=4, episodes_per_round=20, epochs_per_round=3, eval_episodes=30, rl_timesteps=20_000,
+                  rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3, table1_demos=50, table1_epochs=5),
+    # The authors' settings (DESIGN.md): for a GPU machine.
+    "paper": Budget(size=128, rounds=10, episodes_per_round=50, epochs_per_round=10, eval_episodes=100,
+                    rl_timesteps=1_000_000, rl_n_steps=2048, rl_envs=8, rl_ppo_epochs=10, table1_demos=200,
+                    table1_epochs=20, workers=8),
+}
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of an experiment."""
+
+    experiment: str
+    task: str
+    name: str
+    """dagger | bc | visual-rl (fig4); touch | no-touch (fig5); <view>/touch | <view>/no-touch (table1)."""
+    seed: int
+
+    def folder(self, root: Path) -> Path:
+        return Path(root) / self.experiment / self.task / self.name / f"seed{self.seed}"
+
+
+def plan(experiment: str, tasks: tuple[str, ...], seeds: int) -> list[RunSpec]:
+    """The runs of `experiment` (table1 is pen only)."""
+    if experiment not in EXPERIMENTS:
+        raise ValueError(f"Unknown experiment {experiment!r}: choose one of {', '.join(EXPERIMENTS)}.")
+    for task in tasks:
+        get_task(task)
+    if experiment == "fig4":
+        names = ("bc", "dagger", "visual-rl")
+    elif experiment == "fig5":
+        names = ("touch", "no-touch")
+    else:
+        tasks, names = ("pen",), tuple(f"{view}/{touch}" for view in TABLE1_VIEWS for touch in ("touch", "no-touch"))
+    return [RunSpec(experiment, task, name, seed) for task in tasks for name in names for seed in range(seeds)]
+
+
+def read_results(root: Path) -> list[dict]:
+    """Every result.json under `root`."""
+    return [json.loads(path.read_text()) for path in sorted(Path(root).rglob(RESULT))]

@@ -1,0 +1,112 @@
+"""The paper's experiments as resumable sweeps: Fig. 4 (visual RL vs BC vs DAgger), Fig. 5 (touch), Table I (pen views).
+
+Each experiment is a list of runs (`RunSpec`); run r lives in
+OUT/<experiment>/<task>/<name>/seed<k>/ and ends by writing `result.json` (its
+learning curve and final success). A rerun skips runs with a result and resumes
+the others (DAgger resumes by round, visual RL by iteration). `dexvil plot OUT`
+redraws every figure from the result files alone (`dexvil.plots.plot_reproduction`).
+
+BC and DAgger share one code path and one budget: BC is DAgger with β = 1 in
+every round (each round adds expert demonstrations and trains the same epochs),
+so both curves have the same trajectories and gradient steps at each point.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+from tqdm.auto import tqdm
+
+from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
+from dexvil.algos.dagger import BetaSchedule, DaggerConfig, run_dagger
+from dexvil.experiments import BUDGETS, RESULT, TABLE1_VIEWS, Budget, RunSpec, plan
+from dexvil.plots import contact_sheet
+
+def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, out: Path,
+              progress: bool = True) -> list[dict]:
+    """Run (or resume) every run of `experiment`; returns their results."""
+    if budget not in BUDGETS:
+        raise ValueError(f"Unknown budget {budget!r}: choose one of {', '.join(BUDGETS)}.")
+    settings = BUDGETS[budget]
+    results = []
+    runs = plan(experiment, tasks, seeds)
+    with tqdm(runs, desc=experiment, unit="run", disable=not progress, dynamic_ncols=True) as bar:
+        for spec in bar:
+            folder = spec.folder(out)
+            path = folder / RESULT
+            if not path.is_file():
+                bar.set_postfix_str(f"{spec.task} {spec.name} seed {spec.seed}")
+                start = time.perf_counter()
+                curve = _execute(spec, settings, Path(out), progress)
+                result = {**asdict(spec), "budget": budget, "settings": asdict(settings), "curve": curve,
+                          "success_rate": curve[-1]["success_rate"], "wall_seconds": time.perf_counter() - start}
+                folder.mkdir(parents=True, exist_ok=True)
+                path.write_text(json.dumps(result, indent=2) + "\n")
+            results.append(json.loads(path.read_text()))
+    return results
+
+
+# ---------------------------------------------------------------- runners
+def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[dict]:
+    """Run `spec`; its curve: one point per evaluation (trajectories, wall_seconds, steps, success_rate)."""
+    folder = spec.folder(root) / "run"
+    if spec.experiment == "table1":
+        view, touch = spec.name.split("/")
+        return _table1_run(spec, view, touch == "touch", budget, root, folder, progress)
+    if spec.name == "visual-rl":
+        return _visual_rl(spec, budget, folder, progress)
+    touch = spec.name != "no-touch"
+    decay = 1.0 if spec.name == "bc" else 0.2  # BC: β = 1 in every round; DAgger: the authors' 1, 0.2, 0.04, ...
+    config = DaggerConfig(task=spec.task, rounds=budget.rounds, episodes_per_round=budget.episodes_per_round,
+                          epochs_per_round=budget.epochs_per_round, schedule=BetaSchedule(beta0=1.0, decay=decay),
+                          size=budget.size, workers=budget.workers, seed=1000 * spec.seed,
+                          eval_episodes=budget.eval_episodes)
+    history = run_dagger(config=config, out=folder, options=PolicyOptions(touch=touch),
+                         train=TrainConfig(batch_size=budget.batch_size, seed=spec.seed), progress=progress)
+    return [{"trajectories": r["trajectories"], "wall_seconds": r["wall_seconds"], "steps": r["steps"],
+             "success_rate": r["success_rate"], "beta": r["beta"]} for r in history]
+
+
+def _visual_rl(spec: RunSpec, budget: Budget, folder: Path, progress: bool) -> list[dict]:
+    from dexvil.algos.visual_rl import RLConfig, train_visual_rl
+
+    per_iteration = budget.rl_n_steps * budget.rl_envs
+    iterations = max(1, budget.rl_timesteps // per_iteration)
+    config = RLConfig(timesteps=budget.rl_timesteps, envs=budget.rl_envs, n_steps=budget.rl_n_steps,
+                      batch_size=min(256, per_iteration), n_epochs=budget.rl_ppo_epochs,
+                      eval_every=max(1, iterations // 4), eval_episodes=budget.eval_episodes,
+                      eval_workers=budget.workers, seed=spec.seed)
+    train_visual_rl(task=spec.task, out=folder, size=budget.size, config=config,
+                    resume=(folder / "config.json").exists(), progress=progress)
+    lines = [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines() if line.strip()]
+    return [{"trajectories": m["trajectories"], "wall_seconds": m["wall_seconds"], "steps": m["step"],
+             "success_rate": m["success_rate"]} for m in lines if m.get("success_rate") is not None]
+
+
+def _table1_run(spec: RunSpec, view: str, touch: bool, budget: Budget, root: Path, folder: Path,
+                progress: bool) -> list[dict]:
+    dataset = _table1_dataset(spec, budget, root, progress)
+    start = time.perf_counter()
+    result = train_bc(dataset=dataset, out=folder, options=PolicyOptions(camera=view, touch=touch),
+                      config=TrainConfig(epochs=budget.table1_epochs, batch_size=budget.batch_size, seed=spec.seed,
+                                         eval_episodes=budget.eval_episodes, eval_workers=budget.workers),
+                      resume=(folder / "config.json").exists(), progress=progress)
+    return [{"trajectories": budget.table1_demos, "wall_seconds": time.perf_counter() - start, "steps": result.steps,
+             "success_rate": result.success_rate}]
+
+
+def _table1_dataset(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> Path:
+    """Pen expert rollouts collected once per seed, then re-rendered from the six views (both steps resume)."""
+    from dexvil.collect import CollectConfig, collect
+    from dexvil.rerender import rerender
+
+    folder = Path(root) / "table1" / "pen"
+    collected, views = folder / f"rollouts_seed{spec.seed}.hdf5", folder / f"views_seed{spec.seed}.hdf5"
+    collect(CollectConfig(task="pen", episodes=budget.table1_demos, out=collected, size=budget.size,
+                          workers=budget.workers, seed=1000 * spec.seed), progress=False)
+    rerender(collected, views, TABLE1_VIEWS, budget.size, workers=budget.workers, progress=progress)
+    contact_sheet(views, TABLE1_VIEWS, folder / "views.png", step=50)
+    return views

@@ -1,0 +1,69 @@
+"""`dexvil reproduce` at the smoke budget, end to end for each experiment, and plotting from the JSON alone."""
+
+import json
+
+import pytest
+
+from dexvil.cli import main
+from dexvil.experiments import PAPER_TABLE1, plan, read_results
+
+pytest.importorskip("stable_baselines3")
+
+
+def test_plans():
+    assert [(r.task, r.name) for r in plan("fig4", ("door",), 1)] == [("door", "bc"), ("door", "dagger"),
+                                                                      ("door", "visual-rl")]
+    assert len(plan("fig5", ("door", "pen"), 3)) == 12
+    table = plan("table1", ("door",), 1)
+    assert {r.task for r in table} == {"pen"} and len(table) == 12
+    with pytest.raises(ValueError, match="Unknown experiment 'fig9'"):
+        plan("fig9", ("pen",), 1)
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("repro")
+    for experiment in ("fig4", "fig5"):
+        assert main(["reproduce", experiment, "--tasks", "pen", "--seeds", "1", "--budget", "smoke",
+                     "--out", str(out)]) == 0
+    return out
+
+
+def test_fig4_and_fig5_smoke_runs_write_results_and_figures(smoke, capsys):
+    results = read_results(smoke)
+    names = sorted((r["experiment"], r["name"]) for r in results)
+    assert names == [("fig4", "bc"), ("fig4", "dagger"), ("fig4", "visual-rl"), ("fig5", "no-touch"),
+                     ("fig5", "touch")]
+    by_name = {(r["experiment"], r["name"]): r for r in results}
+    bc, dagger = by_name["fig4", "bc"], by_name["fig4", "dagger"]
+    assert [p["beta"] for p in bc["curve"]] == [1.0, 1.0] and [p["beta"] for p in dagger["curve"]] == [1.0, 0.2]
+    assert [p["trajectories"] for p in bc["curve"]] == [p["trajectories"] for p in dagger["curve"]] == [1, 2]
+    assert all(0.0 <= r["success_rate"] <= 1.0 for r in results)
+    assert (smoke / "fig4" / "fig4_pen.png").stat().st_size > 10_000
+    assert (smoke / "fig5" / "fig5_pen.png").is_file()
+
+
+def test_rerun_skips_finished_runs_and_plot_uses_the_json_alone(smoke, capsys):
+    result = smoke / "fig4" / "pen" / "bc" / "seed0" / "result.json"
+    stamp = result.stat().st_mtime_ns
+    assert main(["reproduce", "fig4", "--tasks", "pen", "--seeds", "1", "--budget", "smoke", "--out", str(smoke)]) == 0
+    assert result.stat().st_mtime_ns == stamp
+    (smoke / "fig4" / "fig4_pen.png").unlink()
+    for run in smoke.rglob("run"):  # the runs themselves are not needed to draw the figures
+        if run.is_dir():
+            import shutil
+
+            shutil.rmtree(run)
+    capsys.readouterr()
+    assert main(["plot", str(smoke)]) == 0
+    assert "fig4_pen.png" in capsys.readouterr().out and (smoke / "fig4" / "fig4_pen.png").is_file()
+
+
+def test_table1_smoke(tmp_path):
+    assert main(["reproduce", "table1", "--seeds", "1", "--budget", "smoke", "--out", str(tmp_path)]) == 0
+    table = (tmp_path / "table1" / "table1.md").read_text()
+    assert "| paper, with touch | " + " | ".join(map(str, PAPER_TABLE1[True])) + " |" in table
+    assert table.count("(n=1)") == 12
+    assert (tmp_path / "table1" / "pen" / "views.png").stat().st_size > 5_000
+    result = json.loads((tmp_path / "table1" / "pen" / "view_3" / "no-touch" / "seed0" / "result.json").read_text())
+    assert result["curve"][0]["trajectories"] == 2
