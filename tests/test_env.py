@@ -206,3 +206,15 @@ def test_close_camera_shows_the_relocate_ball_larger():
     with pytest.raises(ValueError, match="Unknown camera 'close' for task 'door'"):
         dexvil.make_env("door", camera="close", size=SIZE)
     env.close()
+
+
+def test_no_table_views_see_through_the_table_top():
+    env = dexvil.make_env("pen", camera="view_3_no_table", size=64, frames=1)
+    obs, _ = env.reset(seed=0)
+    rgba = env.model.geom_rgba.copy()
+    below, through = env.render_frame("view_3"), env.render_frame("view_3_no_table")
+    assert np.array_equal(obs["rgb"][-1], through)
+    assert np.array_equal(env.model.geom_rgba, rgba), "the table is hidden only while that camera renders"
+    assert below.std() < 12, "view_3 sees only the table's underside"
+    assert through.std() > 2 * below.std() and np.abs(through.astype(int) - below).mean() > 20
+    env.close()

@@ -18,7 +18,7 @@ import numpy as np
 from gymnasium import spaces
 
 from dexvil.render import QUALITIES, create_renderer
-from dexvil.tasks import PALM_SITE, TOUCH_SENSOR_PREFIX, TaskSpec, get_task
+from dexvil.tasks import PALM_SITE, TOUCH_SENSOR_PREFIX, SeeThroughCamera, TaskSpec, get_task
 
 with contextlib.redirect_stderr(io.StringIO()):
     # gymnasium-robotics prints a notice about the *dense* v1 rewards on import;
@@ -200,23 +200,38 @@ class VisualHandEnv(gymnasium.Env):
             raise ValueError("This env has no camera (camera=None): it renders nothing.")
         camera = camera or self.camera
         check_camera(self.task, camera)
-        self._renderer.update_scene(self.data, camera=self._view(camera))
+        self._update_scene(self._view(camera))
         return self._renderer.render()
 
     # -------------------------------------------------------------- helpers
-    def _view(self, camera: str) -> str | mujoco.MjvCamera:
-        """What `update_scene` takes for `camera`: its XML name, or a free camera for an added one."""
-        free = self.task.free_camera(camera)
-        if free is None:
-            return camera
+    def _view(self, camera: str) -> tuple[str | mujoco.MjvCamera, np.ndarray]:
+        """What `update_scene` takes for `camera` (an XML name or a free camera), and geoms to hide from it."""
+        added = self.task.added_camera(camera)
+        if isinstance(added, SeeThroughCamera):
+            bodies = [self.model.body(name).id for name in added.hidden_bodies]
+            return added.base, np.flatnonzero(np.isin(self.model.geom_bodyid, bodies))
+        if added is None:
+            return camera, np.empty(0, int)
         view = mujoco.MjvCamera()
         view.type = mujoco.mjtCamera.mjCAMERA_FREE
-        view.lookat[:] = free.lookat
-        view.distance, view.azimuth, view.elevation = free.distance, free.azimuth, free.elevation
-        return view
+        view.lookat[:] = added.lookat
+        view.distance, view.azimuth, view.elevation = added.distance, added.azimuth, added.elevation
+        return view, np.empty(0, int)
+
+    def _update_scene(self, view: tuple[str | mujoco.MjvCamera, np.ndarray]) -> None:
+        camera, hidden = view
+        if not len(hidden):
+            self._renderer.update_scene(self.data, camera=camera)
+            return
+        alpha = self.model.geom_rgba[hidden, 3].copy()
+        self.model.geom_rgba[hidden, 3] = 0.0  # MuJoCo draws no geom whose alpha is 0
+        try:
+            self._renderer.update_scene(self.data, camera=camera)
+        finally:
+            self.model.geom_rgba[hidden, 3] = alpha
 
     def _render_into(self, slot: int) -> None:
-        self._renderer.update_scene(self.data, camera=self._camera_view)
+        self._update_scene(self._camera_view)
         self._renderer.render(out=self._ring[slot])
 
     def _observation(self) -> dict[str, np.ndarray]:

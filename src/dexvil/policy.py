@@ -130,7 +130,13 @@ class StudentPolicy:
         """The network is feed-forward over its frame stack: nothing to reset."""
 
     def act(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
-        return self.act_batch({key: value[None] for key, value in obs.items() if key != "state"})[0]
+        # One observation: a single thread is faster than several that spin beside the renderer's (measured 4×).
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            return self.act_batch({key: value[None] for key, value in obs.items() if key != "state"})[0]
+        finally:
+            torch.set_num_threads(threads)
 
     @torch.inference_mode()
     def act_batch(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:

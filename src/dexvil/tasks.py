@@ -35,6 +35,14 @@ class FreeCamera:
     elevation: float
 
 
+@dataclass(frozen=True)
+class SeeThroughCamera:
+    """An XML camera that renders the scene without some bodies (e.g. a table it sits below): not the paper's."""
+
+    base: str
+    hidden_bodies: tuple[str, ...]
+
+
 CLOSE_CAMERA = "close"
 """An added camera nearer the workspace than `vil_camera` (objects ~1.7× larger); a documented non-paper option."""
 
@@ -61,10 +69,10 @@ class TaskSpec:
     action_dim: int
     randomised: tuple[ModelField, ...]
     """Model parameters drawn at reset, stored with qpos/qvel in a sim state."""
-    added_cameras: tuple[tuple[str, FreeCamera], ...] = ()
+    added_cameras: tuple[tuple[str, FreeCamera | SeeThroughCamera], ...] = ()
     """Cameras that are not in the XML (names also listed in `cameras`)."""
 
-    def free_camera(self, name: str) -> FreeCamera | None:
+    def added_camera(self, name: str) -> FreeCamera | SeeThroughCamera | None:
         """The added camera called `name`, or None for one of the XML's."""
         return dict(self.added_cameras).get(name)
 
@@ -119,12 +127,15 @@ TASKS: dict[str, TaskSpec] = {
             env_id="AdroitHandPenSparse-v1",
             horizon=100,
             success_steps=20,
-            cameras=("vil_camera", "fixed", "view_1", "view_2", "view_3", "view_4", "view_5"),
+            cameras=("vil_camera", "fixed", "view_1", "view_2", "view_3", "view_4", "view_5",
+                     "view_3_no_table", "view_5_no_table"),
             robot_dof=24,
             touch_sensors=_touch(20),
             state_dim=45,
             action_dim=24,
             randomised=(ModelField("body", "target", "quat"),),
+            # view_3 and view_5 sit below the opaque table top and see only its underside (mujoco 4, shipped XML).
+            added_cameras=tuple((f"{view}_no_table", SeeThroughCamera(view, ("table",))) for view in ("view_3", "view_5")),
         ),
         TaskSpec(
             name="relocate",
