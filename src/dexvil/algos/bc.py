@@ -89,7 +89,7 @@ class TrainResult:
     run: Path
     epochs: int
     steps: int
-    train_loss: float
+    train_loss: float | None
     valid_loss: float | None
     success_rate: float | None
     """Held-out success after the last epoch, when evaluated."""
@@ -214,7 +214,7 @@ def train_bc(
             f"interrupted: the last checkpoint (epoch {epoch}) is in {out}; rerun with --resume to continue."
         ) from None
     if not last:
-        last = _last_metrics(out)
+        last = last_metrics(out)
     return TrainResult(run=out, epochs=epoch, steps=step, train_loss=last.get("train_loss", math.nan),
                        valid_loss=last.get("valid_loss"), success_rate=last.get("success_rate"),
                        success_ci95=last.get("success_ci95"), eval_episodes=last.get("eval_episodes", 0),
@@ -292,7 +292,8 @@ def _autocast(device: torch.device, precision: str):
     return lambda: torch.autocast(device.type, dtype=torch.bfloat16)
 
 
-def _last_metrics(out: Path) -> dict:
+def last_metrics(out: Path) -> dict:
+    """The last line of a run's metrics.jsonl ({} before its first epoch)."""
     path = out / "metrics.jsonl"
     lines = path.read_text().splitlines() if path.is_file() else []
     return json.loads(lines[-1]) if lines else {}

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from dexvil.algos.bc import PolicyOptions, TrainConfig, TrainResult, evaluate_model, train_bc
+from dexvil.algos.bc import PolicyOptions, TrainConfig, TrainResult, evaluate_model, last_metrics, train_bc
 from dexvil.collect import CollectConfig
 from dexvil.data.episode import RecordSpec, record_episode
 from dexvil.data.hdf5 import (
@@ -206,7 +206,8 @@ def _evaluate_adopted(out: Path, config: DaggerConfig) -> TrainResult:
     run_config, model = load_model(out)
     _, trainer = load_training_state(out)
     summary = evaluate_model(model, run_config.env, config.eval_episodes, config.eval_seed, config.workers)
-    return TrainResult(run=out, epochs=trainer["epoch"], steps=trainer["step"], train_loss=float("nan"),
+    return TrainResult(run=out, epochs=trainer["epoch"], steps=trainer["step"],
+                       train_loss=last_metrics(out).get("train_loss"),
                        valid_loss=None, success_rate=summary.success_rate, success_ci95=summary.success_ci95,
                        eval_episodes=summary.episodes, train_seconds=trainer["train_seconds"])
 
