@@ -16,6 +16,7 @@ from pathlib import Path
 from dexvil.errors import DexvilError
 from dexvil.experts.manifest import DEFAULT_VARIANT, VARIANTS
 from dexvil.tasks import TASKS
+from dexvil.workers import EXECUTOR_VARIABLE, EXECUTORS
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -24,6 +25,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.gl:
         os.environ["MUJOCO_GL"] = args.gl
+    if args.executor:
+        os.environ[EXECUTOR_VARIABLE] = args.executor
+    if args.ray_address:
+        os.environ["RAY_ADDRESS"] = args.ray_address
     if not hasattr(args, "handler"):
         parser.print_help()
         return 2
@@ -326,6 +331,12 @@ def _parser() -> argparse.ArgumentParser:
         "--gl", choices=("egl", "osmesa", "glfw"),
         help="OpenGL backend for MuJoCo rendering (default: $MUJOCO_GL, else egl without a display)",
     )
+    parser.add_argument(
+        "--executor", choices=EXECUTORS,
+        help=f"where rollouts run (collect, render, eval, DAgger): local processes, or one Ray actor per worker "
+        f"(needs dexvil[ray]); default: ${EXECUTOR_VARIABLE}, else local",
+    )
+    parser.add_argument("--ray-address", help="Ray cluster to join with --executor ray (default: start a local one)")
     commands = parser.add_subparsers(title="commands", metavar="COMMAND")
 
     tasks = commands.add_parser("tasks", help="list the tasks, horizons, success rules and cameras")

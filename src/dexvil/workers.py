@@ -12,6 +12,7 @@ Workers ignore Ctrl-C, so the parent decides what to keep.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import signal
 import sys
 import traceback
@@ -24,6 +25,8 @@ from typing import Any
 from dexvil.errors import DexvilError
 
 STARTUP_TIMEOUT_S = 180.0
+EXECUTORS = ("local", "ray")
+EXECUTOR_VARIABLE = "DEXVIL_EXECUTOR"
 
 Job = Callable[[Any, Any, int], Any]
 EnvFactory = Callable[[], Any]
@@ -55,21 +58,31 @@ def run_jobs(
     key_name: str = "job",
     on_failure: Callable[[str], None] | None = None,
     startup_timeout: float = STARTUP_TIMEOUT_S,
+    executor: str | None = None,
 ) -> Iterator[tuple[int, Any]]:
     """Yield `(key, job(env, context, key))` for every key, in completion order.
 
     `make_env` must be picklable (a frozen config's bound `make`, say).
     `on_failure` gets one sentence per worker death or failed job (named
-    "<key_name> <key>"). With `workers=1` everything runs in this process (no
-    isolation, no retries).
+    "<key_name> <key>"). `executor` is "local" (spawned processes; with
+    `workers=1` everything runs in this process: no isolation, no retries) or
+    "ray" (one Ray actor per worker, see `dexvil.ray_workers`); by default
+    $DEXVIL_EXECUTOR, else local.
     """
     keys = list(keys)
+    executor = executor or os.environ.get(EXECUTOR_VARIABLE) or "local"
     if workers < 1:
         raise ValueError(f"workers must be at least 1, got {workers}.")
-    if workers == 1 or len(keys) <= 1:
+    if executor not in EXECUTORS:
+        raise ValueError(f"Unknown executor {executor!r}: choose one of {', '.join(EXECUTORS)}.")
+    report = on_failure or (lambda message: None)
+    if executor == "ray" and keys:
+        from dexvil.ray_workers import run_on_ray
+
+        yield from run_on_ray(job, make_env, context, keys, min(workers, len(keys)), key_name, report)
+    elif workers == 1 or len(keys) <= 1:
         yield from _run_here(job, make_env, context, keys)
     else:
-        report = on_failure or (lambda message: None)
         yield from _run_pool(job, make_env, context, keys, min(workers, len(keys)), key_name, report, startup_timeout)
 
 

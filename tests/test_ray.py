@@ -1,0 +1,62 @@
+"""The Ray executor: the same results as the local pool, retries after an actor's death (real Ray, 2 CPUs, loopback)."""
+
+import os
+from pathlib import Path
+
+import pytest
+
+ray = pytest.importorskip("ray")
+
+from dexvil.experts import load_expert  # noqa: E402
+from dexvil.rollout import EnvConfig, run_episodes  # noqa: E402
+from dexvil.workers import WorkerError, run_jobs  # noqa: E402
+
+ENV = EnvConfig(task="door", camera=None).make
+
+
+def die_once_on_3(env, marker_dir, key):
+    """Kills its own process (the actor) the first time it sees key 3."""
+    marker = Path(marker_dir) / f"seen-{key}"
+    if key == 3 and not marker.exists():
+        marker.touch()
+        os._exit(7)
+    env.reset(seed=key)
+    return key * key
+
+
+def raise_on_2(env, marker_dir, key):
+    if key == 2:
+        raise RuntimeError("boom")
+    return key
+
+
+@pytest.fixture(scope="module", autouse=True)
+def local_ray():
+    import sys
+
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the jobs above travel by value
+    ray.init(num_cpus=2, include_dashboard=False, _node_ip_address="127.0.0.1", logging_level="ERROR")
+    yield
+    ray.shutdown()
+
+
+def test_rollouts_on_ray_equal_the_local_pool(monkeypatch):
+    env, expert, seeds = EnvConfig(task="door", camera=None), load_expert("door"), range(4)
+    local = run_episodes(env, expert, seeds, workers=2, progress=False)
+    monkeypatch.setenv("DEXVIL_EXECUTOR", "ray")
+    on_ray = run_episodes(env, expert, seeds, workers=2, progress=False)
+    strip = lambda results: [(r.seed, r.success, r.goal_achieved_steps, r.episode_return) for r in results]  # noqa: E731
+    assert strip(on_ray) == strip(local) and all(r.success for r in on_ray)
+
+
+def test_a_dead_actor_is_replaced_and_its_job_retried(tmp_path):
+    messages = []
+    results = dict(run_jobs(die_once_on_3, ENV, str(tmp_path), range(6), workers=2, key_name="seed",
+                            on_failure=messages.append, executor="ray"))
+    assert results == {k: k * k for k in range(6)}
+    assert len(messages) == 1 and messages[0].startswith("seed 3 failed (Ray actor died")
+
+
+def test_a_job_that_fails_twice_stops_the_run(tmp_path):
+    with pytest.raises(WorkerError, match="Seed 2 failed twice: RuntimeError: boom"):
+        dict(run_jobs(raise_on_2, ENV, str(tmp_path), range(4), workers=2, key_name="seed", executor="ray"))
