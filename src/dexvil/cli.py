@@ -22,7 +22,9 @@ from dexvil.workers import EXECUTOR_VARIABLE, EXECUTORS
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (0 ok, 2 bad input, 130 interrupted)."""
     parser = _parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    args.argv = argv
     if args.gl:
         os.environ["MUJOCO_GL"] = args.gl
     if args.executor:
@@ -245,6 +247,14 @@ def _train(args: argparse.Namespace) -> int:
         return 0
     if args.algo == "visual-rl":
         return _train_visual_rl(args, options)
+    if args.ddp > 1 and "WORLD_SIZE" not in os.environ:
+        from dexvil.distributed import launch
+
+        if args.algo != "bc":
+            raise ValueError("--ddp trains BC runs; DAgger and visual RL run in one training process.")
+        if args.batch_size % args.ddp:
+            raise ValueError(f"--batch-size {args.batch_size} must be a multiple of the {args.ddp} DDP processes.")
+        return launch(main, _without_option(args.argv, "--ddp"), args.ddp)
     if not args.dataset:
         raise ValueError("--algo bc needs --dataset (collect one with `dexvil collect`).")
     result = train_bc(dataset=Path(args.dataset), out=Path(args.out), options=options, config=config,
@@ -253,6 +263,19 @@ def _train(args: argparse.Namespace) -> int:
     print(f"{result.run}: {result.epochs} epochs, {result.steps} steps in {result.train_seconds:.0f} s of training, "
           f"train loss {result.train_loss:.3f}{success}")
     return 0
+
+
+def _without_option(argv: list[str], option: str) -> list[str]:
+    """`argv` without `option VALUE` / `option=VALUE`."""
+    kept, skip = [], False
+    for arg in argv:
+        if skip:
+            skip = False
+        elif arg == option:
+            skip = True
+        elif not arg.startswith(option + "="):
+            kept.append(arg)
+    return kept
 
 
 def _train_visual_rl(args: argparse.Namespace, options) -> int:
@@ -436,6 +459,9 @@ def _parser() -> argparse.ArgumentParser:
                        help="flatten: the paper's CNN (default); spatial-softmax: learned keypoints' (x, y) per frame")
     train.add_argument("--keypoints", type=int, default=32, help="spatial-softmax keypoints per frame (default: 32)")
     train.add_argument("--compile", action="store_true", help="torch.compile the network")
+    train.add_argument("--ddp", type=int, default=1,
+                       help="bc: train with G data-parallel processes on this machine (torch DDP: one GPU each, or "
+                       "gloo on CPU); --batch-size is the global batch. Under torchrun, leave this out")
     train.add_argument("--task", choices=list(TASKS), help="dagger, visual-rl: the task (bc reads it from --dataset)")
     train.add_argument("--size", type=int, default=128,
                        help="dagger, visual-rl: camera frame size of new rollouts (default: 128)")

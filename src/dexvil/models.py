@@ -118,7 +118,8 @@ class VisuomotorPolicy(nn.Module):
             nn.Linear(config.feature_dim + side, config.hidden_dim + side), nn.Tanh(),
             nn.Linear(config.hidden_dim + side, config.action_dim),
         )
-        self.log_std = nn.Parameter(torch.zeros(config.action_dim))
+        # Learned by the NLL only (MSE leaves it out, so nothing, DDP included, expects a gradient for it).
+        self.log_std = nn.Parameter(torch.zeros(config.action_dim), requires_grad=config.loss == "nll")
         for name, size in (("proprio", config.proprio_dim), ("action", config.action_dim)):
             self.register_buffer(f"{name}_mean", torch.zeros(size))
             self.register_buffer(f"{name}_std", torch.ones(size))

@@ -19,10 +19,12 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
 from dexvil.data.dataset import DemoDataset
 from dexvil.data.hdf5 import DatasetError, open_hdf5, read_env_args
+from dexvil.distributed import join_group
 from dexvil.errors import DexvilError
 from dexvil.evaluate import EvalSummary, summarize
 from dexvil.models import ModelConfig, VisuomotorPolicy
@@ -132,11 +134,22 @@ def train_bc(
     _check(config)
     out = Path(out)
     device = resolve_device(config.device)
+    group = join_group(device)
+    if group.world > 1 and device.type == "cuda":
+        device = torch.device("cuda", group.local_rank)
+    if config.batch_size % group.world:
+        raise ValueError(f"--batch-size {config.batch_size} must be a multiple of the {group.world} DDP processes.")
     if device.type == "cpu":
-        torch.set_num_threads(os.cpu_count() or 1)
+        torch.set_num_threads(max(1, (os.cpu_count() or 1) // group.world))
     with open_hdf5(dataset) as file:
         env_args = read_env_args(file)
-    run_config = _run_config(out, env_args, options, config, resume)
+    run_config = _run_config(out, env_args, options, config, resume) if group.is_main else None
+    if group.is_main and not resume:
+        write_run_config(out, run_config)
+        (out / "metrics.jsonl").unlink(missing_ok=True)
+    group.barrier()  # the other ranks read the run config rank 0 checked and wrote
+    if run_config is None:
+        run_config = replace(read_run_config(out), train=asdict(config))
     train_data = DemoDataset(dataset, frames=run_config.model.frames, split="train", camera=run_config.env.camera,
                              touch=run_config.env.touch, device=device)
     valid_data = _optional_split(dataset, run_config, device)
@@ -149,16 +162,17 @@ def train_bc(
         model = VisuomotorPolicy(run_config.model).to(device)
         model.set_stats(train_data.stats)
         optimizer_state, trainer = None, {"epoch": 0, "step": 0, "train_seconds": 0.0}
-        write_run_config(out, run_config)
-        (out / "metrics.jsonl").unlink(missing_ok=True)
     model = model.to(memory_format=torch.channels_last)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
     if optimizer_state is not None:
         optimizer.load_state_dict(optimizer_state)
         torch.set_rng_state(trainer["rng"])
-    forward = torch.compile(model) if config.compile else model
+    forward = DistributedDataParallel(model) if group.world > 1 else model
+    forward = torch.compile(forward) if config.compile else forward
     autocast = _autocast(device, config.precision)
-    generator = torch.Generator().manual_seed(config.seed + trainer["epoch"])
+    generator = torch.Generator().manual_seed(config.seed + trainer["epoch"])  # batch order: the same on every rank
+    shifts = torch.Generator().manual_seed(config.seed + trainer["epoch"] + 7919 * (group.rank + 1))
+    show = progress and group.is_main
 
     epoch, step, train_seconds = trainer["epoch"], trainer["step"], trainer["train_seconds"]
     last: dict = {}
@@ -167,13 +181,15 @@ def train_bc(
             start = time.perf_counter()
             model.train()
             order = torch.randperm(len(train_data), generator=generator)
-            batches = [order[i : i + config.batch_size] for i in range(0, len(order), config.batch_size)]
+            # Each rank takes every world-th sample of each global batch (a last batch too small to share is dropped).
+            batches = [order[i : i + config.batch_size][group.rank :: group.world]
+                       for i in range(0, len(order), config.batch_size) if len(order) - i >= group.world]
             losses = []
-            bar = tqdm(batches, desc=f"epoch {epoch + 1}/{config.epochs}", unit="batch", disable=not progress,
+            bar = tqdm(batches, desc=f"epoch {epoch + 1}/{config.epochs}", unit="batch", disable=not show,
                        dynamic_ncols=True, leave=False)
             for indices in bar:
                 batch = train_data.batch(indices)
-                rgb = random_shift(batch["rgb"], 4, generator) if config.augment == "shift" else batch["rgb"]
+                rgb = random_shift(batch["rgb"], 4, shifts) if config.augment == "shift" else batch["rgb"]
                 with autocast():
                     mean = forward(rgb, batch["proprio"], batch.get("touch"))
                 loss = model.loss(mean, batch["action"])
@@ -191,14 +207,18 @@ def train_bc(
             bar.close()
             train_seconds += time.perf_counter() - start
             epoch += 1
+            train_seconds = group.mean(train_seconds)  # every rank stops after the same epoch
             last = {"epoch": epoch, "step": step, "samples": step * config.batch_size,
-                    "train_loss": float(np.mean(losses)), "valid_loss": _valid_loss(model, valid_data, config, autocast),
-                    "train_seconds": train_seconds}
+                    "train_loss": group.mean(float(np.mean(losses))), "train_seconds": train_seconds}
             final = epoch >= config.epochs or bool(config.max_minutes and train_seconds >= 60 * config.max_minutes)
+            if not group.is_main:
+                group.barrier()  # rank 0 validates, evaluates and writes the checkpoint
+                continue
+            last["valid_loss"] = _valid_loss(model, valid_data, config, autocast)
             if config.eval_episodes and ((config.eval_every and epoch % config.eval_every == 0) or final):
                 eval_start = time.perf_counter()
                 summary = evaluate_model(model, run_config.env, config.eval_episodes, config.eval_seed,
-                                         config.eval_workers, progress=progress)
+                                         config.eval_workers, progress=show)
                 last |= {"success_rate": summary.success_rate, "success_ci95": summary.success_ci95,
                          "eval_episodes": summary.episodes, "eval_seconds": time.perf_counter() - eval_start}
             save_checkpoint(out, model, optimizer, {"epoch": epoch, "step": step, "train_seconds": train_seconds,
@@ -207,8 +227,9 @@ def train_bc(
                 metrics.write(json.dumps(last) + "\n")
             if on_epoch is not None:
                 on_epoch(last)
-            if progress:
+            if show:
                 tqdm.write(_describe(last, config.epochs))
+            group.barrier()
     except KeyboardInterrupt:
         raise KeyboardInterrupt(
             f"interrupted: the last checkpoint (epoch {epoch}) is in {out}; rerun with --resume to continue."
