@@ -60,3 +60,14 @@ def test_a_dead_actor_is_replaced_and_its_job_retried(tmp_path):
 def test_a_job_that_fails_twice_stops_the_run(tmp_path):
     with pytest.raises(WorkerError, match="Seed 2 failed twice: RuntimeError: boom"):
         dict(run_jobs(raise_on_2, ENV, str(tmp_path), range(4), workers=2, key_name="seed", executor="ray"))
+
+
+def test_a_sweep_runs_as_ray_tasks_and_resumes(tmp_path):
+    from dexvil.reproduce import reproduce
+
+    results = reproduce("fig5", ("pen",), 1, "smoke", tmp_path, progress=False, executor="ray")
+    assert sorted(r["name"] for r in results) == ["no-touch", "touch"]
+    assert all(len(r["curve"]) == 2 for r in results)
+    stamps = sorted(p.stat().st_mtime_ns for p in tmp_path.rglob("result.json"))
+    again = reproduce("fig5", ("pen",), 1, "smoke", tmp_path, progress=False, executor="ray")
+    assert again == results and sorted(p.stat().st_mtime_ns for p in tmp_path.rglob("result.json")) == stamps

@@ -298,7 +298,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     from dexvil.plots import plot_reproduction
     from dexvil.reproduce import reproduce
 
-    results = reproduce(args.experiment, tuple(args.tasks), args.seeds, args.budget, Path(args.out))
+    results = reproduce(args.experiment, tuple(args.tasks), args.seeds, args.budget, Path(args.out),
+                        executor=os.environ.get(EXECUTOR_VARIABLE) or "local", gpus_per_run=args.gpus_per_run)
     for result in results:
         print(f"{result['task']:<9} {result['name']:<22} seed {result['seed']}: success {result['success_rate']:.2f} "
               f"({result['wall_seconds']:.0f} s)")
@@ -511,6 +512,8 @@ def _parser() -> argparse.ArgumentParser:
     repro.add_argument("--budget", default="cpu", choices=list(BUDGETS),
                        help="smoke: seconds (CI); cpu: a 2-core machine (default); paper: the authors' settings (GPU)")
     repro.add_argument("--out", required=True, help="results folder; a rerun skips finished runs")
+    repro.add_argument("--gpus-per-run", type=float, default=0.0,
+                       help="with --executor ray: GPUs each run declares (e.g. 0.25 packs 4 runs per GPU)")
     repro.set_defaults(handler=_reproduce)
 
     demo = commands.add_parser("demo", help="end to end on a small default: expert, demonstrations, BC, evaluation, video")

@@ -23,30 +23,77 @@ from tqdm.auto import tqdm
 from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
 from dexvil.algos.dagger import BetaSchedule, DaggerConfig, run_dagger
 from dexvil.experiments import BUDGETS, RESULT, TABLE1_VIEWS, Budget, RunSpec, plan
+from dexvil.errors import DexvilError
 from dexvil.plots import contact_sheet
 
 def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, out: Path,
-              progress: bool = True) -> list[dict]:
-    """Run (or resume) every run of `experiment`; returns their results."""
+              progress: bool = True, executor: str = "local", gpus_per_run: float = 0.0) -> list[dict]:
+    """Run (or resume) every run of `experiment`; returns their results.
+
+    `executor="ray"` schedules each unfinished run as a Ray task that declares
+    the budget's worker CPUs and `gpus_per_run` GPUs (its rollouts use local
+    processes inside the task); a failed run is reported and retried once while
+    the others go on, and a run that fails twice is named at the end.
+    """
     if budget not in BUDGETS:
         raise ValueError(f"Unknown budget {budget!r}: choose one of {', '.join(BUDGETS)}.")
-    settings = BUDGETS[budget]
-    results = []
     runs = plan(experiment, tasks, seeds)
-    with tqdm(runs, desc=experiment, unit="run", disable=not progress, dynamic_ncols=True) as bar:
-        for spec in bar:
-            folder = spec.folder(out)
-            path = folder / RESULT
-            if not path.is_file():
+    todo = [spec for spec in runs if not (spec.folder(out) / RESULT).is_file()]
+    if executor == "ray":
+        _run_on_ray(todo, budget, Path(out), gpus_per_run, progress)
+    else:
+        with tqdm(todo, desc=experiment, unit="run", disable=not progress, dynamic_ncols=True) as bar:
+            for spec in bar:
                 bar.set_postfix_str(f"{spec.task} {spec.name} seed {spec.seed}")
-                start = time.perf_counter()
-                curve = _execute(spec, settings, Path(out), progress)
-                result = {**asdict(spec), "budget": budget, "settings": asdict(settings), "curve": curve,
-                          "success_rate": curve[-1]["success_rate"], "wall_seconds": time.perf_counter() - start}
-                folder.mkdir(parents=True, exist_ok=True)
-                path.write_text(json.dumps(result, indent=2) + "\n")
-            results.append(json.loads(path.read_text()))
-    return results
+                run_and_save(spec, budget, Path(out), progress)
+    return [json.loads((spec.folder(out) / RESULT).read_text()) for spec in runs]
+
+
+def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) -> Path:
+    """Run `spec` at `budget` (resuming what is there) and write its result.json."""
+    settings = BUDGETS[budget]
+    start = time.perf_counter()
+    curve = _execute(spec, settings, out, progress)
+    result = {**asdict(spec), "budget": budget, "settings": asdict(settings), "curve": curve,
+              "success_rate": curve[-1]["success_rate"], "wall_seconds": time.perf_counter() - start}
+    path = spec.folder(out) / RESULT
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result, indent=2) + "\n")
+    return path
+
+
+def _run_on_ray(todo: list[RunSpec], budget: str, out: Path, gpus: float, progress: bool) -> None:
+    import ray
+
+    from dexvil.ray_workers import ensure_ray
+    from dexvil.workers import EXECUTOR_VARIABLE
+
+    ensure_ray()
+    task = ray.remote(num_cpus=BUDGETS[budget].workers, num_gpus=gpus, max_retries=0,
+                      runtime_env={"env_vars": {EXECUTOR_VARIABLE: "local"}})(run_and_save)
+    attempts = {spec: 1 for spec in todo}
+    running = {task.remote(spec, budget, out): spec for spec in todo}
+    failed: list[str] = []
+    with tqdm(total=len(todo), desc="runs on Ray", unit="run", disable=not progress, dynamic_ncols=True) as bar:
+        while running:
+            (ready,), _ = ray.wait(list(running), num_returns=1)
+            spec = running.pop(ready)
+            try:
+                ray.get(ready)
+                bar.update(1)
+            except ray.exceptions.RayError as error:
+                reason = str(error).strip().splitlines()[-1]
+                name = f"{spec.experiment} {spec.task} {spec.name} seed {spec.seed}"
+                if attempts[spec] == 1:
+                    attempts[spec] = 2
+                    bar.write(f"run {name} failed ({reason}); retrying it once")
+                    running[task.remote(spec, budget, out)] = spec
+                else:
+                    failed.append(f"{name} ({reason})")
+                    bar.update(1)
+    if failed:
+        raise DexvilError(f"{len(failed)} run(s) failed twice: {'; '.join(failed)}. Rerun to retry them; "
+                          "the finished runs are kept.")
 
 
 # ---------------------------------------------------------------- runners
