@@ -98,3 +98,13 @@ def test_cli_train_eval_video_and_plot(door_dataset, tmp_path, capsys):
     assert (run / "learning_curve.png").stat().st_size > 1000
     assert main(["eval", str(tmp_path / "nothing")]) == 2
     assert "is not a dexvil run" in capsys.readouterr().err
+
+
+def test_resume_of_a_run_interrupted_before_its_first_checkpoint_starts_it(trained_run, door_dataset, tmp_path):
+    run = tmp_path / "early"
+    shutil.copytree(trained_run, run)
+    shutil.rmtree(run / "checkpoint")  # as if killed during epoch 1: config.json written, no checkpoint yet
+    (run / "metrics.jsonl").unlink()
+    result = train_bc(dataset=door_dataset, out=run, config=TrainConfig(epochs=1, batch_size=64), resume=True,
+                      progress=False)
+    assert result.epochs == 1 and (run / "checkpoint" / "model.safetensors").is_file()

@@ -84,6 +84,14 @@ def save_checkpoint(run: Path, model: VisuomotorPolicy, optimizer: torch.optim.O
     shutil.rmtree(old, ignore_errors=True)
 
 
+def has_checkpoint(run: Path) -> bool:
+    try:
+        checkpoint_dir(run)
+    except CheckpointError:
+        return False
+    return True
+
+
 def checkpoint_dir(run: Path) -> Path:
     """The run's latest complete checkpoint (the previous one if a swap was interrupted)."""
     run = Path(run)

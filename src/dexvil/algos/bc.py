@@ -32,6 +32,7 @@ from dexvil.policy import (
     CheckpointError,
     RunConfig,
     StudentPolicy,
+    has_checkpoint,
     load_model,
     load_training_state,
     read_run_config,
@@ -155,10 +156,10 @@ def train_bc(
     valid_data = _optional_split(dataset, run_config, device)
 
     torch.manual_seed(config.seed)
-    if resume:
+    if resume and has_checkpoint(out):
         _, model = load_model(out, device)
         optimizer_state, trainer = load_training_state(out)
-    else:
+    else:  # a new run, or one interrupted before its first checkpoint: start at epoch 0
         model = VisuomotorPolicy(run_config.model).to(device)
         model.set_stats(train_data.stats)
         optimizer_state, trainer = None, {"epoch": 0, "step": 0, "train_seconds": 0.0}
