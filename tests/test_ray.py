@@ -62,12 +62,20 @@ def test_a_job_that_fails_twice_stops_the_run(tmp_path):
         dict(run_jobs(raise_on_2, ENV, str(tmp_path), range(4), workers=2, key_name="seed", executor="ray"))
 
 
-def test_a_sweep_runs_as_ray_tasks_and_resumes(tmp_path):
+def test_a_sweep_runs_as_ray_tasks_retries_failures_and_resumes(tmp_path):
+    from dexvil.errors import DexvilError
+    from dexvil.experiments import plan
     from dexvil.reproduce import reproduce
 
+    touch, no_touch = plan("fig5", ("pen",), 1)
+    blocked = touch.folder(tmp_path) / "run"
+    blocked.parent.mkdir(parents=True)
+    blocked.write_text("a file where the run folder should be")  # this run fails, both times
+    with pytest.raises(DexvilError, match=r"1 run\(s\) failed twice: fig5 pen touch seed 0 \("):
+        reproduce("fig5", ("pen",), 1, "smoke", tmp_path, progress=False, executor="ray")
+    assert (no_touch.folder(tmp_path) / "result.json").is_file(), "the other run went on"
+    blocked.unlink()
+    stamp = (no_touch.folder(tmp_path) / "result.json").stat().st_mtime_ns
     results = reproduce("fig5", ("pen",), 1, "smoke", tmp_path, progress=False, executor="ray")
-    assert sorted(r["name"] for r in results) == ["no-touch", "touch"]
-    assert all(len(r["curve"]) == 2 for r in results)
-    stamps = sorted(p.stat().st_mtime_ns for p in tmp_path.rglob("result.json"))
-    again = reproduce("fig5", ("pen",), 1, "smoke", tmp_path, progress=False, executor="ray")
-    assert again == results and sorted(p.stat().st_mtime_ns for p in tmp_path.rglob("result.json")) == stamps
+    assert sorted(r["name"] for r in results) == ["no-touch", "touch"] and all(len(r["curve"]) == 2 for r in results)
+    assert (no_touch.folder(tmp_path) / "result.json").stat().st_mtime_ns == stamp, "a finished run is skipped"
