@@ -13,7 +13,10 @@ def test_spec_matches_model(name):
     spec = get_task(name)
     env = dexvil.make_env(name, camera=None)
     model = env.model
-    assert {model.camera(i).name for i in range(model.ncam)} == set(spec.cameras)
+    added = dict(spec.added_cameras)
+    xml_cameras = {model.camera(i).name for i in range(model.ncam)}
+    assert xml_cameras == set(spec.cameras) - set(added), "every XML camera is listed, the added ones beside them"
+    assert all(getattr(camera, "base", "vil_camera") in xml_cameras for camera in added.values())
     # The first robot_dof joints are exactly the actuated ones (arm and hand), hinge or slide.
     actuated = {int(model.actuator_trnid[i, 0]) for i in range(model.nu)}
     assert actuated == set(range(spec.robot_dof))
