@@ -55,7 +55,10 @@ def join_group(device: torch.device) -> Group:
 
 
 def launch(entry: Callable[[Sequence[str]], int], argv: Sequence[str], processes: int) -> int:
-    """Run `entry(argv)` in `processes` local processes forming one group (as torchrun would); rank 0's status."""
+    """Run `entry(argv)` in `processes` local processes forming one group (as torchrun would).
+
+    Returns 0 once every rank has finished; a rank that raises or exits with an error status raises DexvilError.
+    """
     import torch.multiprocessing as mp
 
     context = mp.start_processes(_run_rank, args=(entry, list(argv), processes, _free_port()), nprocs=processes,
