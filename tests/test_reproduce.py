@@ -15,7 +15,7 @@ def test_plans():
                                                                       ("door", "visual-rl")]
     assert len(plan("fig5", ("door", "pen"), 3)) == 12
     table = plan("table1", ("door",), 1)
-    assert {r.task for r in table} == {"pen"} and len(table) == 12
+    assert {r.task for r in table} == {"pen"} and len(table) == 16
     with pytest.raises(ValueError, match="Unknown experiment 'fig9'"):
         plan("fig9", ("pen",), 1)
 
@@ -39,6 +39,9 @@ def test_fig4_and_fig5_smoke_runs_write_results_and_figures(smoke, capsys):
     assert [p["beta"] for p in bc["curve"]] == [1.0, 1.0] and [p["beta"] for p in dagger["curve"]] == [1.0, 0.2]
     assert [p["trajectories"] for p in bc["curve"]] == [p["trajectories"] for p in dagger["curve"]] == [1, 2]
     assert all(0.0 <= r["success_rate"] <= 1.0 for r in results)
+    # fig5's touch run is fig4's DAgger run, trained once
+    assert by_name["fig5", "touch"]["curve"] == dagger["curve"]
+    assert not (smoke / "fig5" / "pen" / "touch" / "seed0" / "run").exists()
     assert (smoke / "fig4" / "fig4_pen.png").stat().st_size > 10_000
     assert (smoke / "fig5" / "fig5_pen.png").is_file()
 
@@ -62,8 +65,8 @@ def test_rerun_skips_finished_runs_and_plot_uses_the_json_alone(smoke, capsys):
 def test_table1_smoke(tmp_path):
     assert main(["reproduce", "table1", "--seeds", "1", "--budget", "smoke", "--out", str(tmp_path)]) == 0
     table = (tmp_path / "table1" / "table1.md").read_text()
-    assert "| paper, with touch | " + " | ".join(map(str, PAPER_TABLE1[True])) + " |" in table
-    assert table.count("(n=1)") == 12
+    assert "| paper, with touch | " + " | ".join(map(str, PAPER_TABLE1[True])) + " | – | – |" in table
+    assert table.count("(n=1)") == 16 and "| view_5_no_table |" in table
     assert (tmp_path / "table1" / "pen" / "views.png").stat().st_size > 5_000
     result = json.loads((tmp_path / "table1" / "pen" / "view_3" / "no-touch" / "seed0" / "result.json").read_text())
     assert result["curve"][0]["trajectories"] == 2

@@ -16,6 +16,9 @@ from dexvil.tasks import get_task
 EXPERIMENTS = ("fig4", "fig5", "table1")
 TABLE1_VIEWS = ("view_1", "view_2", "view_3", "view_4", "view_5", "vil_camera")
 """Table I's six pen viewpoints; the sixth is `vil_camera`, the camera of every other experiment (DESIGN.md)."""
+TABLE1_SEE_THROUGH = ("view_3_no_table", "view_5_no_table")
+"""view_3 and view_5 with the table hidden from the camera: both sit below the opaque table top, which is all they
+see in the shipped scene; these extra columns (not in the paper) test whether the authors' renderer saw through it."""
 PAPER_TABLE1 = {False: (88, 91, 88, 83, 76, 91), True: (89, 93, 93, 87, 84, 93)}
 """The paper's Table I, success % per view, without and with touch (contact sensing)."""
 RESULT = "result.json"
@@ -67,7 +70,14 @@ class RunSpec:
     seed: int
 
     def folder(self, root: Path) -> Path:
+        """Where the run's result.json lives."""
         return Path(root) / self.experiment / self.task / self.name / f"seed{self.seed}"
+
+    def run_folder(self, root: Path) -> Path:
+        """Where the run trains: fig5's touch run is fig4's DAgger run (same algorithm, data and seed), trained once."""
+        if self.experiment == "fig5" and self.name == "touch":
+            return RunSpec("fig4", self.task, "dagger", self.seed).run_folder(root)
+        return self.folder(root) / "run"
 
 
 def plan(experiment: str, tasks: tuple[str, ...], seeds: int) -> list[RunSpec]:
@@ -81,7 +91,8 @@ def plan(experiment: str, tasks: tuple[str, ...], seeds: int) -> list[RunSpec]:
     elif experiment == "fig5":
         names = ("touch", "no-touch")
     else:
-        tasks, names = ("pen",), tuple(f"{view}/{touch}" for view in TABLE1_VIEWS for touch in ("touch", "no-touch"))
+        tasks, names = ("pen",), tuple(f"{view}/{touch}" for view in TABLE1_VIEWS + TABLE1_SEE_THROUGH
+                                            for touch in ("touch", "no-touch"))
     return [RunSpec(experiment, task, name, seed) for task in tasks for name in names for seed in range(seeds)]
 
 

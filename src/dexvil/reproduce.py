@@ -22,7 +22,7 @@ from tqdm.auto import tqdm
 
 from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
 from dexvil.algos.dagger import BetaSchedule, DaggerConfig, run_dagger
-from dexvil.experiments import BUDGETS, RESULT, TABLE1_VIEWS, Budget, RunSpec, plan
+from dexvil.experiments import BUDGETS, RESULT, TABLE1_SEE_THROUGH, TABLE1_VIEWS, Budget, RunSpec, plan
 from dexvil.errors import DexvilError
 from dexvil.plots import contact_sheet
 
@@ -99,7 +99,7 @@ def _run_on_ray(todo: list[RunSpec], budget: str, out: Path, gpus: float, progre
 # ---------------------------------------------------------------- runners
 def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[dict]:
     """Run `spec`; its curve: one point per evaluation (trajectories, wall_seconds, steps, success_rate)."""
-    folder = spec.folder(root) / "run"
+    folder = spec.run_folder(root)
     if spec.experiment == "table1":
         view, touch = spec.name.split("/")
         return _table1_run(spec, view, touch == "touch", budget, root, folder, progress)
@@ -146,7 +146,7 @@ def _table1_run(spec: RunSpec, view: str, touch: bool, budget: Budget, root: Pat
 
 
 def _table1_dataset(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> Path:
-    """Pen expert rollouts collected once per seed, then re-rendered from the six views (both steps resume)."""
+    """Pen expert rollouts collected once per seed, then re-rendered from every Table I view (both steps resume)."""
     from dexvil.collect import CollectConfig, collect
     from dexvil.rerender import rerender
 
@@ -154,6 +154,7 @@ def _table1_dataset(spec: RunSpec, budget: Budget, root: Path, progress: bool) -
     collected, views = folder / f"rollouts_seed{spec.seed}.hdf5", folder / f"views_seed{spec.seed}.hdf5"
     collect(CollectConfig(task="pen", episodes=budget.table1_demos, out=collected, size=budget.size,
                           workers=budget.workers, seed=1000 * spec.seed), progress=False)
-    rerender(collected, views, TABLE1_VIEWS, budget.size, workers=budget.workers, progress=progress)
-    contact_sheet(views, TABLE1_VIEWS, folder / "views.png", step=50)
+    cameras = TABLE1_VIEWS + TABLE1_SEE_THROUGH
+    rerender(collected, views, cameras, budget.size, workers=budget.workers, progress=progress)
+    contact_sheet(views, cameras, folder / "views.png", step=50)
     return views
