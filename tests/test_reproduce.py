@@ -41,6 +41,8 @@ def test_fig4_and_fig5_smoke_runs_write_results_and_figures(smoke, capsys):
     assert all(0.0 <= r["success_rate"] <= 1.0 for r in results)
     # fig5's touch run is fig4's DAgger run, trained once
     assert by_name["fig5", "touch"]["curve"] == dagger["curve"]
+    assert by_name["fig5", "touch"]["wall_seconds"] == dagger["wall_seconds"] > 0
+    assert by_name["fig5", "touch"]["run_folder"] == "fig4/pen/dagger/seed0/run"
     assert not (smoke / "fig5" / "pen" / "touch" / "seed0" / "run").exists()
     assert (smoke / "fig4" / "fig4_pen.png").stat().st_size > 10_000
     assert (smoke / "fig5" / "fig5_pen.png").is_file()

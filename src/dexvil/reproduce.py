@@ -50,12 +50,15 @@ def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, 
 
 
 def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) -> Path:
-    """Run `spec` at `budget` (resuming what is there) and write its result.json."""
+    """Run `spec` at `budget` (resuming what is there) and write its result.json.
+
+    Its `wall_seconds` is the run's own, as its curve records it (so a run reused or resumed keeps its time).
+    """
     settings = BUDGETS[budget]
-    start = time.perf_counter()
     curve = _execute(spec, settings, out, progress)
     result = {**asdict(spec), "budget": budget, "settings": asdict(settings), "curve": curve,
-              "success_rate": curve[-1]["success_rate"], "wall_seconds": time.perf_counter() - start}
+              "success_rate": curve[-1]["success_rate"], "wall_seconds": curve[-1]["wall_seconds"],
+              "run_folder": str(spec.run_folder(out).relative_to(out))}
     path = spec.folder(out) / RESULT
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(result, indent=2) + "\n")
