@@ -68,7 +68,7 @@ def test_a_sweep_runs_as_ray_tasks_retries_failures_and_resumes(tmp_path):
     from dexvil.reproduce import reproduce
 
     touch, no_touch = plan("fig5", ("pen",), 1)
-    blocked = touch.folder(tmp_path) / "run"
+    blocked = touch.run_folder(tmp_path)
     blocked.parent.mkdir(parents=True)
     blocked.write_text("a file where the run folder should be")  # this run fails, both times
     with pytest.raises(DexvilError, match=r"1 run\(s\) failed twice: fig5 pen touch seed 0 \("):
