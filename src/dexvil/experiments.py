@@ -19,6 +19,8 @@ TABLE1_VIEWS = ("view_1", "view_2", "view_3", "view_4", "view_5", "vil_camera")
 TABLE1_SEE_THROUGH = ("view_3_no_table", "view_5_no_table")
 """view_3 and view_5 with the table hidden from the camera: both sit below the opaque table top, which is all they
 see in the shipped scene; these extra columns (not in the paper) test whether the authors' renderer saw through it."""
+TABLE1_CAMERAS = TABLE1_VIEWS + TABLE1_SEE_THROUGH
+"""Every camera Table I is run on."""
 PAPER_TABLE1 = {False: (88, 91, 88, 83, 76, 91), True: (89, 93, 93, 87, 84, 93)}
 """The paper's Table I, success % per view, without and with touch (contact sensing)."""
 RESULT = "result.json"
@@ -91,8 +93,7 @@ def plan(experiment: str, tasks: tuple[str, ...], seeds: int) -> list[RunSpec]:
     elif experiment == "fig5":
         names = ("touch", "no-touch")
     else:
-        tasks, names = ("pen",), tuple(f"{view}/{touch}" for view in TABLE1_VIEWS + TABLE1_SEE_THROUGH
-                                            for touch in ("touch", "no-touch"))
+        tasks, names = ("pen",), tuple(f"{view}/{touch}" for view in TABLE1_CAMERAS for touch in ("touch", "no-touch"))
     return [RunSpec(experiment, task, name, seed) for task in tasks for name in names for seed in range(seeds)]
 
 

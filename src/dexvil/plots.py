@@ -124,9 +124,7 @@ def _write_table1(runs: list[dict], out: Path) -> Path:
     """Markdown: success % per pen view, without and with touch, beside the paper's Table I."""
     import numpy as np
 
-    from dexvil.experiments import PAPER_TABLE1, TABLE1_SEE_THROUGH, TABLE1_VIEWS
-
-    views = TABLE1_VIEWS + TABLE1_SEE_THROUGH
+    from dexvil.experiments import PAPER_TABLE1, TABLE1_CAMERAS, TABLE1_SEE_THROUGH
 
     def measured(view: str, touch: str) -> str:
         rates = [r["success_rate"] for r in runs if r["name"] == f"{view}/{touch}"]
@@ -134,11 +132,11 @@ def _write_table1(runs: list[dict], out: Path) -> Path:
 
     budget = sorted({r["budget"] for r in runs})
     lines = [f"Table I, pen: held-out success % by viewpoint (budget {', '.join(budget)}; mean over seeds).", "",
-             "| | " + " | ".join(views) + " |", "|---" * (len(views) + 1) + "|"]
+             "| | " + " | ".join(TABLE1_CAMERAS) + " |", "|---" * (len(TABLE1_CAMERAS) + 1) + "|"]
     for touch, label in ((False, "without touch"), (True, "with touch")):
         key = "touch" if touch else "no-touch"
         paper = [str(p) for p in PAPER_TABLE1[touch]] + ["–"] * len(TABLE1_SEE_THROUGH)
-        lines.append(f"| dexvil, {label} | " + " | ".join(measured(v, key) for v in views) + " |")
+        lines.append(f"| dexvil, {label} | " + " | ".join(measured(v, key) for v in TABLE1_CAMERAS) + " |")
         lines.append(f"| paper, {label} | " + " | ".join(paper) + " |")
     lines += ["", f"{' and '.join(TABLE1_SEE_THROUGH)}: view_3 and view_5 with the table hidden from the camera "
               "(dexvil's option, not in the paper); in the shipped scene both see only the table's underside."]

@@ -22,7 +22,7 @@ from tqdm.auto import tqdm
 
 from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
 from dexvil.algos.dagger import BetaSchedule, DaggerConfig, run_dagger
-from dexvil.experiments import BUDGETS, RESULT, TABLE1_SEE_THROUGH, TABLE1_VIEWS, Budget, RunSpec, plan
+from dexvil.experiments import BUDGETS, RESULT, TABLE1_CAMERAS, Budget, RunSpec, plan
 from dexvil.errors import DexvilError
 from dexvil.plots import contact_sheet
 
@@ -157,7 +157,6 @@ def _table1_dataset(spec: RunSpec, budget: Budget, root: Path, progress: bool) -
     collected, views = folder / f"rollouts_seed{spec.seed}.hdf5", folder / f"views_seed{spec.seed}.hdf5"
     collect(CollectConfig(task="pen", episodes=budget.table1_demos, out=collected, size=budget.size,
                           workers=budget.workers, seed=1000 * spec.seed), progress=False)
-    cameras = TABLE1_VIEWS + TABLE1_SEE_THROUGH
-    rerender(collected, views, cameras, budget.size, workers=budget.workers, progress=progress)
-    contact_sheet(views, cameras, folder / "views.png", step=50)
+    rerender(collected, views, TABLE1_CAMERAS, budget.size, workers=budget.workers, progress=progress)
+    contact_sheet(views, TABLE1_CAMERAS, folder / "views.png", step=50)
     return views
