@@ -15,7 +15,7 @@ import torch
 
 from dexvil.cli import main
 from dexvil.collect import CollectConfig, collect
-from dexvil.data.dataset import DemoDataset, frame_stack_indices
+from dexvil.data.dataset import DemoDataset, frame_stack_indices, sample_order, window_order
 from dexvil.data.hdf5 import DatasetError, open_hdf5
 from dexvil.data.inspect import inspect_dataset
 from dexvil.rerender import rerender
@@ -301,3 +301,38 @@ def test_cli_collect_and_render(tmp_path, capsys):
         assert file["data/demo_1/obs/view_4_image"].shape == (100, 24, 24, 3)
     assert main(["render", "--dataset", str(path), "--camera", "view_9", "--out", str(views)]) == 2
     assert "Unknown camera 'view_9' for task 'pen'" in capsys.readouterr().err
+
+
+def test_frame_batches_hold_each_distinct_frame_once(door_dataset):
+    data = DemoDataset(door_dataset, frames=3, split="train")
+    indices = torch.tensor([5, 6, 7, 205, 0, 1])
+    batch, frames = data.batch(indices), data.frame_batch(indices)
+    assert torch.equal(frames["frames"][frames["stacks"]], batch["rgb"])
+    assert len(frames["frames"]) == 5 + 3 + 2  # rows 3-7; 203-205; 0-1 (0 repeated at the episode start)
+    assert frames["frame_episodes"].tolist() == [0, 0, 0, 0, 0, 0, 0, 1, 1, 1]
+    assert torch.equal(frames["action"], batch["action"]) and torch.equal(frames["touch"], batch["touch"])
+
+
+def test_window_order_is_a_permutation_of_runs_within_episodes():
+    lengths = [50, 37, 64]
+    order = window_order(lengths, 16, torch.Generator().manual_seed(0))
+    assert sorted(order.tolist()) == list(range(sum(lengths)))
+    episode = np.repeat(np.arange(3), lengths)[order.numpy()]
+    runs = np.split(order.numpy(), np.flatnonzero((np.diff(order.numpy()) != 1) | (np.diff(episode) != 0)) + 1)
+    assert all(len(run) <= 16 for run in runs) and np.mean([len(run) for run in runs]) > 10
+    assert all(len(set(np.repeat(np.arange(3), lengths)[run])) == 1 for run in runs), "a run stays in its episode"
+    other = window_order(lengths, 16, torch.Generator().manual_seed(1))
+    assert not torch.equal(order, other), "another seed, other cuts and order"
+
+
+def test_bad_sampler_settings_are_refused(door_dataset):
+    data = DemoDataset(door_dataset, frames=3, split="train")
+    generator = torch.Generator().manual_seed(0)
+    with pytest.raises(ValueError, match="Unknown sampler 'random': choose one of windows, iid"):
+        sample_order(data, "random", 16, generator)
+    with pytest.raises(DatasetError, match=r"window of 500 steps is longer than .*shortest episode \(200 steps\): "
+                       r"choose --window 200 or less, or --sampler iid"):
+        sample_order(data, "windows", 500, generator)
+    with pytest.raises(ValueError, match="window must be at least 1 step, got 0"):
+        sample_order(data, "windows", 0, generator)
+    assert sorted(sample_order(data, "iid", 500, generator).tolist()) == list(range(len(data)))

@@ -121,10 +121,46 @@ def test_spatial_softmax_policy_learns_where_a_small_dot_is():
     assert error < 0.03, f"mean error {error:.3f} of the [-1, 1] range (guessing the centre gives ~0.45)"
 
 
-def test_random_shift_moves_all_frames_of_a_sample_together():
-    rgb = torch.arange(2 * 3 * 8 * 8 * 3, dtype=torch.int64).reshape(2, 3, 8, 8, 3).to(torch.uint8)
-    rgb[:, 1] = rgb[:, 0]
-    shifted = random_shift(rgb, 4, torch.Generator().manual_seed(0))
-    assert shifted.shape == rgb.shape and shifted.dtype == torch.uint8
-    assert torch.equal(shifted[:, 0], shifted[:, 1]), "the same shift for every frame of a sample"
-    assert not torch.equal(shifted, rgb)
+def _shift_of(shifted: torch.Tensor, frame: torch.Tensor, pad: int) -> list[tuple[int, int]]:
+    """Every (dy, dx) within ±pad that turns `frame` into `shifted` (edges replicated)."""
+    side = frame.shape[0]
+    found = []
+    for dy in range(-pad, pad + 1):
+        for dx in range(-pad, pad + 1):
+            rows, cols = (torch.arange(side) + dy).clamp(0, side - 1), (torch.arange(side) + dx).clamp(0, side - 1)
+            if torch.equal(shifted, frame[rows][:, cols]):
+                found.append((dy, dx))
+    return found
+
+
+def test_random_shift_moves_each_group_together_within_the_bound():
+    frames = torch.randint(0, 256, (6, 16, 16, 3), dtype=torch.uint8, generator=torch.Generator().manual_seed(0))
+    groups = torch.tensor([4, 4, 4, 9, 9, 9])
+    frames[1] = frames[0]
+    seen = set()
+    for seed in range(30):
+        shifted = random_shift(frames, groups, 4, torch.Generator().manual_seed(seed))
+        assert shifted.shape == frames.shape and shifted.dtype == torch.uint8
+        assert torch.equal(shifted[0], shifted[1]), "the same shift for every frame of a group"
+        shifts = [_shift_of(shifted[i], frames[i], 4) for i in range(6)]
+        assert all(len(found) == 1 for found in shifts), "each frame is its original shifted by at most 4 px"
+        assert shifts[0] == shifts[2] and shifts[3] == shifts[5], "one shift per group"
+        seen |= {found[0] for found in shifts}
+    assert len(seen) > 20, "the shifts vary"
+
+
+@pytest.mark.parametrize("fusion,encoder", [("late", "flatten"), ("late", "spatial-softmax"), ("early", "flatten")])
+def test_stacks_over_distinct_frames_equal_the_stacked_forward(fusion, encoder):
+    config = ModelConfig(image_size=32, proprio_dim=59, touch_dim=21, action_dim=28, fusion=fusion, encoder=encoder)
+    model = VisuomotorPolicy(config).eval()
+    frames, proprio, touch = _inputs(7, 1, 32)
+    stacks = torch.tensor([[0, 0, 0], [0, 0, 1], [0, 1, 2], [4, 5, 6], [3, 3, 3]])
+    with torch.no_grad():
+        expected = model(frames[:, 0][stacks], proprio[:5], touch[:5])
+        got = model(frames[:, 0], proprio[:5], touch[:5], stacks=stacks)
+    torch.testing.assert_close(got, expected, rtol=1e-5, atol=1e-5)
+    if fusion == "late":
+        assert model.encode_frames(frames[:, 0]).shape[0] == 7
+    else:
+        with pytest.raises(ValueError, match="only with late fusion"):
+            model.encode_frames(frames[:, 0])

@@ -16,7 +16,7 @@ from pathlib import Path
 from dexvil.errors import DexvilError
 from dexvil.experts.manifest import DEFAULT_VARIANT, VARIANTS
 from dexvil.tasks import TASKS
-from dexvil.workers import EXECUTOR_VARIABLE, EXECUTORS
+from dexvil.workers import EXECUTOR_VARIABLE, EXECUTORS, available_cores
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -226,7 +226,8 @@ def _train(args: argparse.Namespace) -> int:
                             proprio=not args.no_proprio, loss=args.loss, encoder=args.encoder,
                             keypoints=args.keypoints)
     config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, device=args.device,
-                         precision=args.precision, augment=args.augment, eval_every=args.eval_every,
+                         precision=args.precision, augment=args.augment, sampler=args.sampler,
+                         window=args.window, eval_every=args.eval_every,
                          eval_episodes=args.eval_episodes, eval_workers=args.workers, eval_seed=args.eval_seed,
                          seed=args.seed, max_minutes=args.max_minutes, compile=args.compile)
     if args.algo == "dagger":
@@ -393,7 +394,7 @@ def _parser() -> argparse.ArgumentParser:
     _variant_argument(evaluate)
     _source_argument(evaluate)
     evaluate.add_argument("--episodes", type=int, default=50, help="number of episodes (default: 50)")
-    evaluate.add_argument("--workers", type=int, default=1, help="parallel worker processes (default: 1)")
+    _workers_argument(evaluate, "parallel worker processes")
     evaluate.add_argument("--seed", type=int, default=0, help="seed of the first episode; episode i uses seed+i")
     evaluate.add_argument("--horizon", type=int, help="episode length in steps (default: the task's)")
     evaluate.add_argument("--json", action="store_true", help="print one JSON object instead of text")
@@ -442,10 +443,15 @@ def _parser() -> argparse.ArgumentParser:
                        help="auto: bf16 autocast on CUDA, fp32 on CPU (bf16 is slow on CPUs without AMX)")
     train.add_argument("--augment", default="none", choices=("none", "shift"),
                        help="shift: random ±4 px image shifts (DrQ); default none, as in the paper")
+    train.add_argument("--sampler", default="windows", choices=("windows", "iid"),
+                       help="windows: batches of runs of --window consecutive steps, each distinct frame encoded once "
+                       "(default, ~3× faster with late fusion); iid: independent samples")
+    train.add_argument("--window", type=int, default=16,
+                       help="steps per run of the windows sampler, at most the shortest episode (default: 16)")
     train.add_argument("--eval-every", type=int, default=0, help="roll the student out every E epochs (0: at the end)")
     train.add_argument("--eval-episodes", type=int, default=0, help="held-out episodes per evaluation (0: none)")
     train.add_argument("--eval-seed", type=int, default=10000, help="first evaluation seed (default: 10000)")
-    train.add_argument("--workers", type=int, default=1, help="worker processes for evaluation (default: 1)")
+    _workers_argument(train, "worker processes for evaluation and DAgger rollouts")
     train.add_argument("--seed", type=int, default=0, help="seed of initialisation and batch order")
     train.add_argument("--max-minutes", type=float, help="stop after the epoch that crosses this training time")
     train.add_argument("--camera", help="dataset camera to learn from (default: its first)")
@@ -487,7 +493,7 @@ def _parser() -> argparse.ArgumentParser:
     evaluate_run = commands.add_parser("eval", help="success rate of a trained run on held-out seeds")
     evaluate_run.add_argument("run", help="run folder from `dexvil train`")
     evaluate_run.add_argument("--episodes", type=int, default=100, help="held-out episodes (default: 100)")
-    evaluate_run.add_argument("--workers", type=int, default=1, help="parallel worker processes (default: 1)")
+    _workers_argument(evaluate_run, "parallel worker processes")
     evaluate_run.add_argument("--seed", type=int, default=10000, help="first seed (default: 10000, unseen in collection)")
     evaluate_run.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     evaluate_run.add_argument("--video", help="write an MP4/GIF: the student's camera beside a third-person view")
@@ -524,7 +530,7 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--epochs", type=int, default=2, help="training epochs (default: 2, ~100 s each on 2 cores)")
     demo.add_argument("--minutes", type=float, help="stop training after the epoch that crosses this many minutes")
     demo.add_argument("--eval-episodes", type=int, default=50, help="held-out evaluation episodes (default: 50)")
-    demo.add_argument("--workers", type=int, default=2, help="parallel worker processes (default: 2)")
+    _workers_argument(demo, "parallel worker processes")
     demo.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
     demo.add_argument("--out", default="demo", help="output folder (default: demo/)")
     demo.set_defaults(handler=_demo)
@@ -539,9 +545,26 @@ def _image_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--size", type=int, default=128, help="image size in pixels (default: 128, the paper's)")
     parser.add_argument("--quality", default="fast", choices=("fast", "paper"),
                         help="fast: no shadows, reflections or multisampling (default, ~11× faster); paper: MuJoCo's defaults")
-    parser.add_argument("--workers", type=int, default=1, help="parallel worker processes, one env each (default: 1)")
+    _workers_argument(parser, "parallel worker processes, one env each")
     parser.add_argument("--compression", default="gzip", choices=("gzip", "lzf", "none"),
                         help="frame compression in the HDF5 file (default: gzip)")
+
+
+def _workers_argument(parser: argparse.ArgumentParser, text: str) -> None:
+    parser.add_argument("--workers", type=_worker_count, default="auto",
+                        help=f"{text}: a number, or auto for this machine's cores (default: auto, {available_cores()} here)")
+
+
+def _worker_count(value: str) -> int:
+    if value == "auto":
+        return available_cores()
+    try:
+        count = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of workers or auto, got {value!r}") from None
+    if count < 1:
+        raise argparse.ArgumentTypeError(f"workers must be at least 1, got {count}")
+    return count
 
 
 def _variant_argument(parser: argparse.ArgumentParser) -> None:

@@ -132,21 +132,49 @@ class VisuomotorPolicy(nn.Module):
                 value = value.clamp_min(_STD_FLOOR)
             getattr(self, name).copy_(value)
 
-    def forward(self, rgb: torch.Tensor, proprio: torch.Tensor | None = None,
-                touch: torch.Tensor | None = None) -> torch.Tensor:
-        return self.head(self.fuse(rgb, proprio, touch))
+    def forward(self, rgb: torch.Tensor, proprio: torch.Tensor | None = None, touch: torch.Tensor | None = None,
+                stacks: torch.Tensor | None = None) -> torch.Tensor:
+        """Normalised action means of B stacks: `rgb` (B, K, H, W, 3), or distinct frames (N, H, W, 3)
+        with `stacks` (B, K) long rows into them.
+
+        Late fusion encodes each of the N distinct frames once and assembles the
+        stacks from their features; in eval mode that equals `forward(rgb[stacks])`.
+        """
+        if stacks is None:
+            return self.head(self.fuse(rgb, proprio, touch))
+        if self.config.fusion == "early":
+            return self(rgb[stacks], proprio, touch)
+        encoded = self.encode_frames(rgb)[stacks].reshape(len(stacks), -1)
+        return self.head(self.fuse_encoded(encoded, proprio, touch))
+
+    def encode_frames(self, frames: torch.Tensor) -> torch.Tensor:
+        """Late fusion's per-frame CNN: (N, H, W, 3) uint8 → (N, D) features of each frame alone."""
+        if self.config.fusion != "late":
+            raise ValueError("Frames are encoded one by one only with late fusion.")
+        return self.encoder(self.to_images(frames)).reshape(len(frames), -1)
 
     def fuse(self, rgb: torch.Tensor, proprio: torch.Tensor | None = None,
              touch: torch.Tensor | None = None) -> torch.Tensor:
         """The head's input: image features, normalised proprio and touch, concatenated."""
         batch, frames, height, width, _ = rgb.shape
-        images = rgb.permute(0, 1, 4, 2, 3).float().div_(255.0)  # (B, K, 3, H, W)
         if self.config.fusion == "late":
-            images = images.reshape(batch * frames, 3, height, width)
-        else:
-            images = images.reshape(batch, frames * 3, height, width)
-        images = images.contiguous(memory_format=torch.channels_last)
-        encoded = self.encoder(images).reshape(batch, -1)
+            encoded = self.encode_frames(rgb.reshape(batch * frames, height, width, 3))
+        else:  # the K frames as 3K channels of one image
+            stacked = rgb.permute(0, 2, 3, 1, 4).reshape(batch, height, width, frames * 3)
+            encoded = self.encoder(self.to_images(stacked))
+        return self.fuse_encoded(encoded.reshape(batch, -1), proprio, touch)
+
+    @staticmethod
+    def to_images(pixels: torch.Tensor) -> torch.Tensor:
+        """(N, H, W, C) uint8 → (N, C, H, W) float in [0, 1], channels_last (the permuted layout: no copy).
+
+        channels_last is the faster layout on CPU for training and for acting alike (bench_train.py).
+        """
+        return pixels.permute(0, 3, 1, 2).float().div_(255.0).contiguous(memory_format=torch.channels_last)
+
+    def fuse_encoded(self, encoded: torch.Tensor, proprio: torch.Tensor | None = None,
+                     touch: torch.Tensor | None = None) -> torch.Tensor:
+        """The head's input from the CNN's output of a stack (B, ·), proprio and touch."""
         parts = [self.features(encoded)]
         if self.config.use_proprio:
             parts.append((proprio - self.proprio_mean) / self.proprio_std)
@@ -172,3 +200,4 @@ class VisuomotorPolicy(nn.Module):
         log_std = self.log_std.clamp(-5.0, 2.0)
         z = (target - mean.float()) * torch.exp(-log_std)
         return (0.5 * z.pow(2) + log_std).sum(dim=1).mean()
+

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
+from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from dexvil.errors import DexvilError
 from dexvil.models import ModelConfig, VisuomotorPolicy
@@ -122,44 +123,94 @@ def load_training_state(run: Path) -> tuple[dict, dict]:
 class StudentPolicy:
     """Acts with the model's mean action on env observations (CPU inference, one thread in workers).
 
-    Touch is binarised here (raw > 0, as the env's binary mode), so the student
-    acts the same in an env that reports raw touch values (DAgger's recorder).
+    With late fusion, `act` encodes only the newest frame of each observation: it
+    keeps the features of the last frames it saw and reuses them when they are
+    the observation's older frames (compared pixel for pixel, so a reset or a new
+    seed without `reset()` never reuses a stale frame), with batch-norm folded into
+    the convolutions (a snapshot of the weights: make a new policy after training
+    further); `cache_frames=False` encodes the whole stack at every step. Touch is binarised here
+    (raw > 0, as the env's binary mode), so the student acts the same in an env
+    that reports raw touch values (DAgger's recorder).
     """
 
-    def __init__(self, model: VisuomotorPolicy) -> None:
+    def __init__(self, model: VisuomotorPolicy, cache_frames: bool = True) -> None:
         self.model = model.eval()
         self.device = next(model.parameters()).device
+        self.cache_frames = cache_frames and model.config.fusion == "late"
+        self._encoder = _fold_batch_norm(model.encoder) if self.cache_frames else None
+        self.reset()
 
     @classmethod
     def load(cls, run: Path) -> StudentPolicy:
         return cls(load_model(run)[1])
 
     def reset(self) -> None:
-        """The network is feed-forward over its frame stack: nothing to reset."""
+        """Forget the cached frames (a new episode)."""
+        self._frames: np.ndarray | None = None
+        self._features: torch.Tensor | None = None
 
     def act(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
         # One observation: a single thread is faster than several that spin beside the renderer's (measured 4×).
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
         try:
+            if self.cache_frames:
+                return self._act_on_new_frame(obs)
             return self.act_batch({key: value[None] for key, value in obs.items() if key != "state"})[0]
         finally:
             torch.set_num_threads(threads)
 
     @torch.inference_mode()
+    def _act_on_new_frame(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
+        rgb = np.asarray(obs["rgb"])
+        if self._frames is not None and np.array_equal(self._frames[1:], rgb[:-1]):
+            features = torch.cat([self._features[1:], self._encode(rgb[-1:])])
+        else:
+            features = self._encode(rgb)
+        self._frames, self._features = rgb.copy(), features
+        proprio, touch = self._side_inputs({key: value[None] for key, value in obs.items() if key != "state"})
+        mean = self.model.head(self.model.fuse_encoded(features.reshape(1, -1), proprio, touch))
+        return self.model.unnormalise_action(mean.float()).cpu().numpy()[0]
+
+    def _encode(self, frames: np.ndarray) -> torch.Tensor:
+        images = self.model.to_images(torch.as_tensor(frames, device=self.device))
+        return self._encoder(images).reshape(len(frames), -1)
+
+    def _side_inputs(self, obs: Mapping[str, np.ndarray]) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+        """(proprio, binarised touch) as tensors on the model's device (None where absent)."""
+        proprio, touch = obs.get("proprio"), obs.get("touch")
+        return (None if proprio is None else torch.as_tensor(np.asarray(proprio), device=self.device),
+                None if touch is None else (torch.as_tensor(np.asarray(touch), device=self.device) > 0).float())
+
+    @torch.inference_mode()
     def act_batch(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
-        tensors = {key: torch.as_tensor(np.asarray(value), device=self.device) for key, value in obs.items()}
-        touch = tensors.get("touch")
-        mean = self.model(tensors["rgb"], tensors.get("proprio"), None if touch is None else (touch > 0).float())
+        """Actions for a batch of observations, each frame stack encoded in full (no cache)."""
+        rgb = torch.as_tensor(np.asarray(obs["rgb"]), device=self.device)
+        mean = self.model(rgb, *self._side_inputs(obs))
         return self.model.unnormalise_action(mean.float()).cpu().numpy()
 
     # Sent to worker processes as config + arrays (no pickled modules).
     def __getstate__(self) -> dict[str, Any]:
         state = {k: v.detach().cpu().numpy() for k, v in self.model.state_dict().items()}
-        return {"config": self.model.config.as_dict(), "state": state}
+        return {"config": self.model.config.as_dict(), "state": state, "cache_frames": self.cache_frames}
 
     def __setstate__(self, values: dict[str, Any]) -> None:
         torch.set_num_threads(1)  # one process per worker: threads would only contend
         model = VisuomotorPolicy(ModelConfig.from_dict(values["config"]))
         model.load_state_dict({k: torch.from_numpy(v) for k, v in values["state"].items()})
-        self.__init__(model)
+        self.__init__(model, values["cache_frames"])
+
+
+def _fold_batch_norm(encoder: torch.nn.Sequential) -> torch.nn.Sequential:
+    """A copy of the encoder with each batch-norm folded into the convolution before it.
+
+    In eval mode the outputs are the same (to float rounding); acting skips four
+    batch-norm passes per frame (~7% of a step at 64², bench_train.py).
+    """
+    layers: list[torch.nn.Module] = []
+    for layer in encoder:
+        if isinstance(layer, torch.nn.BatchNorm2d) and layers and isinstance(layers[-1], torch.nn.Conv2d):
+            layers[-1] = fuse_conv_bn_eval(layers[-1], layer)
+        else:
+            layers.append(layer)
+    return torch.nn.Sequential(*layers).eval()

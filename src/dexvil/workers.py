@@ -43,6 +43,14 @@ class _Worker:
     key: int | None = None
 
 
+def available_cores() -> int:
+    """CPU cores this process may run on (the default number of workers)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # macOS and Windows have no affinity mask
+        return os.cpu_count() or 1
+
+
 def report_above(bar: Any) -> Callable[[str], None]:
     """An `on_failure` that prints above a tqdm bar, on stderr."""
     return lambda message: bar.write(message, file=sys.stderr)

@@ -1,7 +1,10 @@
 """Behaviour cloning of the visuomotor policy on a demonstration dataset.
 
 Batches are gathered from the in-memory (or device-resident) uint8 dataset by
-index, no DataLoader. Every epoch ends with a validation loss, a checkpoint and
+index, no DataLoader. By default an epoch visits runs of `window` consecutive
+steps of one episode (`sampler="windows"`), so that a batch's frame stacks
+share frames and late fusion encodes each distinct frame once (3× fewer CNN
+passes with 3-frame stacks); `sampler="iid"` draws samples independently. Every epoch ends with a validation loss, a checkpoint and
 a line of metrics.jsonl; every `eval_every` epochs the student is rolled out on
 held-out seeds in parallel workers. `resume=True` continues from the checkpoint.
 """
@@ -11,7 +14,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
@@ -22,11 +24,12 @@ import torch
 from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
-from dexvil.data.dataset import DemoDataset
+from dexvil.data.dataset import SAMPLERS, DemoDataset, sample_order
 from dexvil.data.hdf5 import DatasetError, open_hdf5, read_env_args
 from dexvil.distributed import join_group
 from dexvil.errors import DexvilError
 from dexvil.evaluate import EvalSummary, summarize
+from dexvil.memory import keep_freed_memory
 from dexvil.models import ModelConfig, VisuomotorPolicy
 from dexvil.policy import (
     CheckpointError,
@@ -41,6 +44,7 @@ from dexvil.policy import (
 )
 from dexvil.rollout import EnvConfig, run_episodes
 from dexvil.tasks import get_task
+from dexvil.workers import available_cores
 
 AUGMENTATIONS = ("none", "shift")
 PRECISIONS = ("auto", "fp32", "bf16")
@@ -76,6 +80,10 @@ class TrainConfig:
     """auto: bf16 autocast on CUDA, fp32 on CPU (bf16 is 8× slower on CPUs without AMX/AVX512-BF16)."""
     augment: str = "none"
     """shift: random ±4 px shifts of each sample's frames (DrQ); off by default, as in the paper."""
+    sampler: str = "windows"
+    """windows: batches of runs of `window` consecutive steps, each frame encoded once; iid: independent samples."""
+    window: int = 16
+    """Steps per run of the windows sampler (at most the dataset's shortest episode)."""
     eval_every: int = 0
     """Roll out the student every this many epochs (0: only after the last)."""
     eval_episodes: int = 0
@@ -109,16 +117,19 @@ def resolve_device(device: str) -> torch.device:
     return torch.device(device)
 
 
-def random_shift(rgb: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
-    """Shift each sample's frames by the same random (dy, dx) in [-pad, pad], replicating edges."""
-    batch, _, height, width, _ = rgb.shape
-    dy = torch.randint(-pad, pad + 1, (batch, 1), generator=generator).to(rgb.device)
-    dx = torch.randint(-pad, pad + 1, (batch, 1), generator=generator).to(rgb.device)
-    rows = (torch.arange(height, device=rgb.device)[None] + dy).clamp(0, height - 1)
-    cols = (torch.arange(width, device=rgb.device)[None] + dx).clamp(0, width - 1)
-    index = torch.arange(batch, device=rgb.device)[:, None, None]
-    moved = rgb.permute(0, 2, 3, 1, 4)[index, rows[:, :, None], cols[:, None, :]]  # (B, H, W, K, 3)
-    return moved.permute(0, 3, 1, 2, 4)
+def random_shift(frames: torch.Tensor, groups: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
+    """Shift frames (N, H, W, 3) by a random (dy, dx) in [-pad, pad] per group (N,), replicating edges.
+
+    Training groups a batch's frames by episode, so every frame of a sample's stack moves together.
+    """
+    _, height, width, _ = frames.shape
+    labels, group = torch.unique(groups, return_inverse=True)
+    dy = torch.randint(-pad, pad + 1, (len(labels),), generator=generator).to(frames.device)[group]
+    dx = torch.randint(-pad, pad + 1, (len(labels),), generator=generator).to(frames.device)[group]
+    rows = (torch.arange(height, device=frames.device)[None] + dy[:, None]).clamp(0, height - 1)
+    cols = (torch.arange(width, device=frames.device)[None] + dx[:, None]).clamp(0, width - 1)
+    index = torch.arange(len(frames), device=frames.device)[:, None, None]
+    return frames[index, rows[:, :, None], cols[:, None, :]]
 
 
 def train_bc(
@@ -141,7 +152,8 @@ def train_bc(
     if config.batch_size % group.world:
         raise ValueError(f"--batch-size {config.batch_size} must be a multiple of the {group.world} DDP processes.")
     if device.type == "cpu":
-        torch.set_num_threads(max(1, (os.cpu_count() or 1) // group.world))
+        torch.set_num_threads(max(1, available_cores() // group.world))
+        keep_freed_memory()  # ~1.8× faster steps: no page faults for every step's activations
     with open_hdf5(dataset) as file:
         env_args = read_env_args(file)
     run_config = _run_config(out, env_args, options, config, resume) if group.is_main else None
@@ -181,18 +193,20 @@ def train_bc(
         while epoch < config.epochs and not (config.max_minutes and train_seconds >= 60 * config.max_minutes):
             start = time.perf_counter()
             model.train()
-            order = torch.randperm(len(train_data), generator=generator)
-            # Each rank takes every world-th sample of each global batch (a last batch too small to share is dropped).
-            batches = [order[i : i + config.batch_size][group.rank :: group.world]
+            order = sample_order(train_data, config.sampler, config.window, generator)
+            # Each rank takes its contiguous share of each global batch (a last batch too small to share is dropped).
+            batches = [order[i : i + config.batch_size].tensor_split(group.world)[group.rank]
                        for i in range(0, len(order), config.batch_size) if len(order) - i >= group.world]
             losses = []
             bar = tqdm(batches, desc=f"epoch {epoch + 1}/{config.epochs}", unit="batch", disable=not show,
                        dynamic_ncols=True, leave=False)
             for indices in bar:
-                batch = train_data.batch(indices)
-                rgb = random_shift(batch["rgb"], 4, shifts) if config.augment == "shift" else batch["rgb"]
+                batch = train_data.frame_batch(indices)
+                frames = batch["frames"]
+                if config.augment == "shift":
+                    frames = random_shift(frames, batch["frame_episodes"], 4, shifts)
                 with autocast():
-                    mean = forward(rgb, batch["proprio"], batch.get("touch"))
+                    mean = forward(frames, batch["proprio"], batch.get("touch"), stacks=batch["stacks"])
                 loss = model.loss(mean, batch["action"])
                 if not torch.isfinite(loss):
                     raise TrainingDiverged(
@@ -267,9 +281,9 @@ def _valid_loss(model: VisuomotorPolicy, data: DemoDataset | None, config: Train
     total, count = 0.0, 0
     for start in range(0, len(data), 4 * config.batch_size):
         indices = torch.arange(start, min(start + 4 * config.batch_size, len(data)))
-        batch = data.batch(indices)
+        batch = data.frame_batch(indices)
         with autocast():
-            mean = model(batch["rgb"], batch["proprio"], batch.get("touch"))
+            mean = model(batch["frames"], batch["proprio"], batch.get("touch"), stacks=batch["stacks"])
         total += model.loss(mean, batch["action"]).item() * len(indices)
         count += len(indices)
     return total / count
@@ -333,6 +347,10 @@ def _describe(metrics: dict, epochs: int) -> str:
 def _check(config: TrainConfig) -> None:
     if config.augment not in AUGMENTATIONS:
         raise ValueError(f"Unknown augmentation {config.augment!r}: choose one of {', '.join(AUGMENTATIONS)}.")
+    if config.sampler not in SAMPLERS:
+        raise ValueError(f"Unknown sampler {config.sampler!r}: choose one of {', '.join(SAMPLERS)}.")
+    if config.window < 1:
+        raise ValueError(f"--window must be at least 1 step, got {config.window}.")
     if config.precision not in PRECISIONS:
         raise ValueError(f"Unknown precision {config.precision!r}: choose one of {', '.join(PRECISIONS)}.")
     if config.epochs < 1 or config.batch_size < 1 or not config.lr > 0:

@@ -17,7 +17,6 @@ optimizer.pt, read weights-only). Rerunning with `resume=True` continues.
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -30,6 +29,7 @@ from tqdm.auto import tqdm
 
 from dexvil.algos.bc import PolicyOptions, TrainResult, evaluate_model, resolve_device
 from dexvil.errors import DexvilError
+from dexvil.memory import keep_freed_memory
 from dexvil.models import ModelConfig, VisuomotorPolicy
 from dexvil.policy import (
     RunConfig,
@@ -40,6 +40,7 @@ from dexvil.policy import (
 )
 from dexvil.rollout import EnvConfig
 from dexvil.tasks import get_task
+from dexvil.workers import available_cores
 
 try:
     from stable_baselines3 import PPO
@@ -230,7 +231,8 @@ def _ppo(venv: VecNormalize, model_config: ModelConfig, config: RLConfig, device
                      "net_arch": {"pi": [hidden], "vf": [hidden]}, "activation_fn": nn.Tanh,
                      "share_features_extractor": True, "normalize_images": False}
     if device.type == "cpu":
-        torch.set_num_threads(os.cpu_count() or 1)
+        torch.set_num_threads(available_cores())
+        keep_freed_memory()
     return PPO("MultiInputPolicy", venv, n_steps=config.n_steps, batch_size=config.batch_size,
                n_epochs=config.n_epochs, learning_rate=config.lr, gamma=config.gamma, gae_lambda=config.gae_lambda,
                clip_range=config.clip_range, ent_coef=config.ent_coef, seed=config.seed, device=device,

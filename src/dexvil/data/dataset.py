@@ -2,11 +2,15 @@
 
 All frames of a split are read once into one uint8 array (or one uint8 tensor
 on a device); a sample's stack is frames (t-2, t-1, t), clamped at its
-episode's start, gathered by index, never stored three times.
+episode's start, gathered by index, never stored three times. `frame_batch`
+gives a batch's distinct frames once, with its stacks as rows into them, so a
+late-fusion network encodes each frame once; `window_order` keeps runs of
+consecutive steps together in an epoch so that a batch's stacks share frames.
 """
 
 from __future__ import annotations
 
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +28,7 @@ from dexvil.data.hdf5 import (
 )
 
 TOUCH_MODES = ("binary", "raw", "off")
+SAMPLERS = ("windows", "iid")
 
 
 def frame_stack_indices(episode_lengths: list[int], frames: int) -> np.ndarray:
@@ -34,6 +39,39 @@ def frame_stack_indices(episode_lengths: list[int], frames: int) -> np.ndarray:
     rows = np.arange(len(starts))
     offsets = np.arange(-(frames - 1), 1)
     return np.maximum(rows[:, None] + offsets[None, :], starts[:, None])
+
+
+def window_order(episode_lengths: list[int], window: int, generator: torch.Generator) -> torch.Tensor:
+    """A permutation of all samples made of shuffled runs of `window` consecutive steps of one episode.
+
+    Each episode is cut into runs at a random phase (so the cuts move between
+    epochs; the runs at its two ends may be shorter); every sample appears once.
+    """
+    if window < 1:
+        raise ValueError(f"The sampler's window must be at least 1 step, got {window}.")
+    runs = []
+    start = 0
+    for length in episode_lengths:
+        phase = int(torch.randint(window, (1,), generator=generator))
+        cuts = sorted({0, length, *range(phase, length, window)})
+        runs += [torch.arange(start + a, start + b) for a, b in pairwise(cuts)]
+        start += length
+    return torch.cat([runs[i] for i in torch.randperm(len(runs), generator=generator)])
+
+
+def sample_order(data: DemoDataset, sampler: str, window: int, generator: torch.Generator) -> torch.Tensor:
+    """One epoch's order of `data`'s samples: i.i.d. (a permutation) or runs of `window` steps."""
+    if sampler not in SAMPLERS:
+        raise ValueError(f"Unknown sampler {sampler!r}: choose one of {', '.join(SAMPLERS)}.")
+    if sampler == "iid":
+        return torch.randperm(len(data), generator=generator)
+    shortest = min(data.episode_lengths)
+    if window > shortest:
+        raise DatasetError(
+            f"The window of {window} steps is longer than {data.path}'s shortest episode ({shortest} steps): "
+            f"choose --window {shortest} or less, or --sampler iid."
+        )
+    return window_order(data.episode_lengths, window, generator)
 
 
 class DemoDataset(torch.utils.data.Dataset):
@@ -89,6 +127,7 @@ class DemoDataset(torch.utils.data.Dataset):
         self.device = torch.device(device) if device is not None else torch.device("cpu")
         self._tensors = {key: torch.from_numpy(value).to(self.device) for key, value in arrays.items()}
         self._stack = torch.from_numpy(frame_stack_indices(lengths, frames)).to(self.device)
+        self._episode = torch.repeat_interleave(torch.arange(len(lengths)), torch.as_tensor(lengths)).to(self.device)
         self.frames = frames
 
     def _read(self, file, lengths: list[int]) -> dict[str, np.ndarray]:
@@ -131,7 +170,17 @@ class DemoDataset(torch.utils.data.Dataset):
 
     def batch(self, indices: torch.Tensor) -> dict[str, torch.Tensor]:
         """A batch gathered where the data lives: `rgb` (B, frames, H, W, 3) uint8 and (B, ·) float32s."""
+        batch = self.frame_batch(indices)
+        batch["rgb"] = batch.pop("frames")[batch.pop("stacks")]
+        del batch["frame_episodes"]
+        return batch
+
+    def frame_batch(self, indices: torch.Tensor) -> dict[str, torch.Tensor]:
+        """A batch whose stacks share frames: `frames` (N, H, W, 3), the distinct frames of its stacks,
+        `stacks` (B, frames) long rows into them, `frame_episodes` (N,) each frame's episode, and the
+        (B, ·) float32s of `batch`. `frames[stacks]` is `batch(indices)["rgb"]`."""
         indices = indices.to(self.device)
         batch = {key: value[indices] for key, value in self._tensors.items() if key != "rgb"}
-        batch["rgb"] = self._tensors["rgb"][self._stack[indices]]
+        rows, stacks = torch.unique(self._stack[indices], return_inverse=True)
+        batch |= {"frames": self._tensors["rgb"][rows], "stacks": stacks, "frame_episodes": self._episode[rows]}
         return batch
