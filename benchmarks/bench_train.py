@@ -6,6 +6,9 @@ Data: 10 door expert episodes at 64² and 128² (collected once into --data, the
 reused), read with `DemoDataset` as training reads them. Every row is measured
 in this run, so ratios are comparable; the machine is shared, absolute figures move.
 
+- **headline**: the paper's network at batch 128 with 2 threads, baseline vs dexvil's
+  default, each row in a fresh process (the memory setting cannot be undone in one),
+  3 alternating runs each: the ratio the README quotes.
 - **train**: samples/s of one gradient step (gather, forward, NLL, backward, Adam;
   median of --steps after 2 warm-up steps) for the paper's network (`flatten`) and
   the keypoint encoder, at 64² and 128², batch 64 and 128, 1 and 2 threads.
@@ -31,6 +34,8 @@ import argparse
 import contextlib
 import json
 import statistics
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -65,7 +70,9 @@ def model_for(data: DemoDataset, encoder: str) -> VisuomotorPolicy:
 
 
 def batches(data: DemoDataset, sampler: str, window: int, batch: int, count: int) -> list[torch.Tensor]:
-    order = sample_order(data, sampler, window, torch.Generator().manual_seed(0))
+    """`count` full batches in the sampler's order (over as many epochs as it takes)."""
+    generator = torch.Generator().manual_seed(0)
+    order = torch.cat([sample_order(data, sampler, window, generator) for _ in range(batch * count // len(data) + 1)])
     return [order[i : i + batch] for i in range(0, batch * count, batch)]
 
 
@@ -207,7 +214,7 @@ ACTING = (("before", BeforeStudent, {}), ("whole stack", StudentPolicy, {"cache_
           ("new frame only", StudentPolicy, {}))
 
 
-def act_rows(data: DemoDataset, encoder: str, steps: int = 200, repeats: int = 5) -> list[dict]:
+def act_rows(data: DemoDataset, encoder: str, steps: int = 200, repeats: int = 10) -> list[dict]:
     """Median per-step latency over `repeats` interleaved passes of `steps` steps of each way of acting."""
     torch.set_num_threads(1)
     model = acting_model(data, encoder)
@@ -239,8 +246,42 @@ def eval_rows(data: DemoDataset, episodes: int) -> list[dict]:
     return rows
 
 
+def headline(folder: Path, sizes: tuple[int, ...], steps: int, repeats: int = 3) -> list[dict]:
+    """The paper's network, batch 128, 2 threads: the baseline (glibc's default malloc) and dexvil's default
+    (windows, kept memory), each in a fresh process, alternating `repeats` times: the figure the README quotes."""
+    rows = []
+    for size in sizes:
+        for _ in range(repeats):
+            for path in ("baseline", "windows"):
+                command = [sys.executable, __file__, "--data", str(folder), "--steps", str(steps), "--one", f"{size},{path}"]
+                output = subprocess.run(command, capture_output=True, text=True, check=True).stdout
+                rows.append(json.loads(output.splitlines()[-1]))
+                print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
+def one_row(folder: Path, steps: int, spec: str) -> None:
+    """`--one SIZE,PATH`: one training row in this process; the windows path keeps freed memory, as dexvil does."""
+    size, path = spec.split(",")
+    data = dataset(folder, int(size))
+    if path == "windows":
+        keep_freed_memory()
+    print(json.dumps(train_row(data, "flatten", path, 128, 2, steps)))
+
+
 def print_tables(report: dict) -> None:
     limits = report["limit"]
+    print("\n## headline (flatten, batch 128, 2 threads; each row a fresh process, 3 alternating runs, median)\n")
+    print("| size | baseline samples/s | dexvil samples/s | ratio |")
+    print("|---:|---:|---:|---:|")
+    for size in sorted({r["size"] for r in report["headline"]}):
+        base, ours = ([r["samples_per_s"] for r in report["headline"] if (r["size"], r["path"]) == (size, path)]
+                      for path in ("baseline", "windows"))
+        print(f"| {size} | {statistics.median(base):.0f} ({', '.join(f'{v:.0f}' for v in base)}) "
+              f"| {statistics.median(ours):.0f} ({', '.join(f'{v:.0f}' for v in ours)}) "
+              f"| {statistics.median(ours) / statistics.median(base):.2f}× |")
+    if not report["train"]:
+        return
     base = {(r["encoder"], r["size"], r["batch"], r["threads"]): r["samples_per_s"]
             for r in report["train"] + report["options"] if r["path"] == "baseline" and r["memory"] == "glibc default"}
 
@@ -289,17 +330,24 @@ def print_tables(report: dict) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=Path("bench_data"), help="where the door datasets are kept")
-    parser.add_argument("--steps", type=int, default=8, help="timed steps per row (after 2 warm-up steps)")
+    parser.add_argument("--steps", type=int, default=6, help="timed steps per row (after 2 warm-up steps)")
     parser.add_argument("--quick", action="store_true", help="64² only, 2 threads, no compile or evaluation")
     parser.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation row")
     parser.add_argument("--json", type=Path, help="also write the measurements as JSON")
+    parser.add_argument("--headline-only", action="store_true", help="only the headline comparison")
+    parser.add_argument("--one", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.one:
+        return one_row(args.data, args.steps, args.one)
     sizes = (64,) if args.quick else (64, 128)
+    report: dict = {"train": [], "options": [], "act": [], "eval": [], "limit": {}, "layers": []}
+    report["headline"] = headline(args.data, sizes, args.steps)
+    if args.headline_only:
+        return print_tables(report)
     threads_list = (2,) if args.quick else (1, 2)
     grid = [(encoder, size, batch, threads) for encoder in ("flatten", "spatial-softmax") for size in sizes
             for batch in (64, 128) for threads in threads_list]
     data = {size: dataset(args.data, size) for size in sizes}
-    report: dict = {"train": [], "options": [], "act": [], "eval": []}
 
     def measure(section: str, *arguments, option: str | None = None, **options) -> None:
         encoder, size, path, batch, threads = arguments

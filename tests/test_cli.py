@@ -72,3 +72,38 @@ def test_demo_runs_the_pipeline_end_to_end(tmp_path, capsys):
 def test_python_dash_m_and_help():
     result = subprocess.run([sys.executable, "-m", "dexvil", "experts", "eval", "--help"], capture_output=True, text=True)
     assert result.returncode == 0 and "--workers" in result.stdout and "seed+i" in result.stdout
+
+
+def test_workers_default_to_the_machines_cores(capsys):
+    from dexvil.cli import _parser
+    from dexvil.workers import available_cores
+
+    parser = _parser()
+    for argv in (["eval", "run"], ["collect", "--task", "door", "--episodes", "1", "--out", "x"],
+                 ["render", "--dataset", "a", "--out", "b", "--camera", "fixed"], ["train", "--out", "r"], ["demo"],
+                 ["experts", "eval", "--task", "door"]):
+        assert parser.parse_args(argv).workers == available_cores(), argv
+        assert parser.parse_args([*argv, "--workers", "auto"]).workers == available_cores()
+        assert parser.parse_args([*argv, "--workers", "3"]).workers == 3
+    for bad in ("0", "many"):
+        with pytest.raises(SystemExit):
+            parser.parse_args(["eval", "run", "--workers", bad])
+    err = capsys.readouterr().err
+    assert "workers must be at least 1, got 0" in err and "expected a number of workers or auto, got 'many'" in err
+    assert f"{available_cores()} here" in parser._subparsers._group_actions[0].choices["eval"].format_help()
+
+
+def test_sampler_flags_and_their_bad_input(door_dataset, tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["train", "--dataset", str(door_dataset), "--out", str(tmp_path / "a"), "--sampler", "random"])
+    assert "invalid choice: 'random'" in capsys.readouterr().err
+    assert main(["train", "--dataset", str(door_dataset), "--out", str(tmp_path / "b"), "--window", "500"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "window of 500 steps is longer than" in err and "shortest episode (200 steps)" in err
+    assert main(["train", "--dataset", str(door_dataset), "--out", str(tmp_path / "c"), "--window", "0"]) == 2
+    assert "window must be at least 1 step, got --window 0" in capsys.readouterr().err
+    assert not (tmp_path / "b").exists() and not (tmp_path / "c").exists(), "refused before anything is written"
+    assert main(["train", "--dataset", str(door_dataset), "--out", str(tmp_path / "d"), "--epochs", "1",
+                 "--batch-size", "64", "--sampler", "iid", "--window", "8"]) == 0
+    train = json.loads((tmp_path / "d" / "config.json").read_text())["train"]
+    assert (train["sampler"], train["window"]) == ("iid", 8)

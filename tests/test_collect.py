@@ -333,6 +333,6 @@ def test_bad_sampler_settings_are_refused(door_dataset):
     with pytest.raises(DatasetError, match=r"window of 500 steps is longer than .*shortest episode \(200 steps\): "
                        r"choose --window 200 or less, or --sampler iid"):
         sample_order(data, "windows", 500, generator)
-    with pytest.raises(ValueError, match="window must be at least 1 step, got 0"):
+    with pytest.raises(ValueError, match="window must be at least 1 step, got --window 0"):
         sample_order(data, "windows", 0, generator)
     assert sorted(sample_order(data, "iid", 500, generator).tolist()) == list(range(len(data)))

@@ -5,15 +5,24 @@ import json
 import pytest
 
 from dexvil.cli import main
-from dexvil.experiments import PAPER_TABLE1, plan, read_results
+from dexvil.experiments import BUDGETS, FINAL_SEED, PAPER_TABLE1, plan, read_results
 
 pytest.importorskip("stable_baselines3")
+
+
+def test_budgets_per_task():
+    long = BUDGETS["cpu-long"]
+    assert (long.size_for("pen"), long.size_for("relocate"), long.size_for("door")) == (64, 128, 64)
+    assert (long.expert_for("pen"), long.expert_for("hammer")) == ("hand_vil_cp", "hand_dapg")
+    assert long.final_episodes == 100 and FINAL_SEED == 100_000
 
 
 def test_plans():
     assert [(r.task, r.name) for r in plan("fig4", ("door",), 1)] == [("door", "bc"), ("door", "dagger"),
                                                                       ("door", "visual-rl")]
     assert len(plan("fig5", ("door", "pen"), 3)) == 12
+    assert [(r.name, r.seed) for r in plan("fig4", ("pen",), 2, rl_seeds=1)] == [
+        ("bc", 0), ("bc", 1), ("dagger", 0), ("dagger", 1), ("visual-rl", 0)]
     table = plan("table1", ("door",), 1)
     assert {r.task for r in table} == {"pen"} and len(table) == 16
     with pytest.raises(ValueError, match="Unknown experiment 'fig9'"):
@@ -44,6 +53,15 @@ def test_fig4_and_fig5_smoke_runs_write_results_and_figures(smoke, capsys):
     assert by_name["fig5", "touch"]["wall_seconds"] == dagger["wall_seconds"] > 0
     assert by_name["fig5", "touch"]["run_folder"] == "fig4/pen/dagger/seed0/run"
     assert not (smoke / "fig5" / "pen" / "touch" / "seed0" / "run").exists()
+    # every run's final student on held-out seeds from 100000, its episodes beside result.json
+    for (experiment, name), result in by_name.items():
+        episodes = json.loads((smoke / experiment / "pen" / name / "seed0" / "final_episodes.json").read_text())
+        assert [e["seed"] for e in episodes] == [100000, 100001] and all(e["steps"] == 100 for e in episodes)
+        assert result["final"]["episodes"] == 2 and result["final"]["seeds"] == [100000, 100001]
+        assert result["final"]["success_rate"] == sum(e["success"] for e in episodes) / 2
+        assert (result["size"], result["expert"]) == (32, "hand_dapg")
+    assert by_name["fig5", "touch"]["final"] == dagger["final"], "evaluated once, in the shared run folder"
+    assert all(p["eval_episodes"] == 1 for r in results for p in r["curve"])
     assert (smoke / "fig4" / "fig4_pen.png").stat().st_size > 10_000
     assert (smoke / "fig5" / "fig5_pen.png").is_file()
 
@@ -68,7 +86,7 @@ def test_table1_smoke(tmp_path):
     assert main(["reproduce", "table1", "--seeds", "1", "--budget", "smoke", "--out", str(tmp_path)]) == 0
     table = (tmp_path / "table1" / "table1.md").read_text()
     assert "| paper, with touch | " + " | ".join(map(str, PAPER_TABLE1[True])) + " | – | – |" in table
-    assert table.count("(n=1)") == 16 and "| view_5_no_table |" in table
+    assert table.count(", n=1)") == 16 and "| view_5_no_table |" in table
     assert (tmp_path / "table1" / "pen" / "views.png").stat().st_size > 5_000
     result = json.loads((tmp_path / "table1" / "pen" / "view_3" / "no-touch" / "seed0" / "result.json").read_text())
     assert result["curve"][0]["trajectories"] == 2

@@ -310,26 +310,21 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from dexvil.evaluate import evaluate_policy, record_video
+    from dexvil.evaluate import evaluate_run, record_video
     from dexvil.policy import StudentPolicy, read_run_config
 
     config = read_run_config(Path(args.run))
-    student = StudentPolicy.load(Path(args.run))
-    summary, results = evaluate_policy(config.env, student, args.episodes, seed=args.seed, workers=args.workers,
-                                       progress=not args.json)
-    report = {"run": str(args.run), "task": config.env.task, "seeds": [args.seed, args.seed + args.episodes - 1],
-              **summary.as_dict(), "per_episode": [vars(r) for r in results]}
-    (Path(args.run) / f"eval_seed{args.seed}_n{args.episodes}.json").write_text(json.dumps(report, indent=2) + "\n")
+    report = evaluate_run(Path(args.run), args.episodes, seed=args.seed, workers=args.workers, progress=not args.json)
     if args.video:
-        report["video"] = str(record_video(config.env, student, range(args.seed, args.seed + args.video_episodes),
-                                           Path(args.video)))
+        report["video"] = str(record_video(config.env, StudentPolicy.load(Path(args.run)),
+                                           range(args.seed, args.seed + args.video_episodes), Path(args.video)))
     if args.json:
         print(json.dumps(report))
     else:
-        low, high = summary.success_ci95
-        print(f"{args.run} on {config.env.task}: success {summary.success_rate:.2f} (95% CI {low:.2f}-{high:.2f}) "
-              f"over {summary.episodes} held-out episodes, mean return {summary.mean_return:.1f}, "
-              f"{summary.seconds_per_episode:.2f} s/episode" + (f"; video: {report['video']}" if args.video else ""))
+        low, high = report["success_ci95"]
+        print(f"{args.run} on {config.env.task}: success {report['success_rate']:.2f} (95% CI {low:.2f}-{high:.2f}) "
+              f"over {report['episodes']} held-out episodes, mean return {report['mean_return']:.1f}, "
+              f"{report['seconds_per_episode']:.2f} s/episode" + (f"; video: {report['video']}" if args.video else ""))
     return 0
 
 
@@ -517,7 +512,9 @@ def _parser() -> argparse.ArgumentParser:
                        help="tasks of fig4/fig5 (default: door pen; table1 is pen)")
     repro.add_argument("--seeds", type=int, default=3, help="seeds per run (default: 3, the paper's)")
     repro.add_argument("--budget", default="cpu", choices=list(BUDGETS),
-                       help="smoke: seconds (CI); cpu: a 2-core machine (default); paper: the authors' settings (GPU)")
+                       help="smoke: seconds (CI); cpu: about an hour per figure and task on 2 cores (default); "
+                       "cpu-long: the paper's setting at 64² (relocate 128²), hours per task on 2 cores; "
+                       "paper: the authors' settings (GPU)")
     repro.add_argument("--out", required=True, help="results folder; a rerun skips finished runs")
     repro.add_argument("--gpus-per-run", type=float, default=0.0,
                        help="with --executor ray: GPUs each run declares (e.g. 0.25 packs 4 runs per GPU)")

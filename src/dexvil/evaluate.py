@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -37,6 +39,24 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[f
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
+def seed_bootstrap_interval(rates: Sequence[float], episodes: Sequence[int], *, draws: int = 10_000,
+                            seed: int = 0) -> tuple[float, float]:
+    """95% interval of the mean success over seeds: resample the seeds, then each seed's episodes.
+
+    A two-level bootstrap: seed s with success rate p over n episodes is redrawn
+    as Binomial(n, p) / n (its episodes resampled with replacement). With one
+    seed it is the episode bootstrap of that seed.
+    """
+    if len(rates) != len(episodes) or not len(rates):
+        raise ValueError("Need one episode count per seed, and at least one seed.")
+    rng = np.random.default_rng(seed)
+    rates, episodes = np.asarray(rates, float), np.asarray(episodes, int)
+    pick = rng.integers(len(rates), size=(draws, len(rates)))
+    means = (rng.binomial(episodes[pick], rates[pick]) / episodes[pick]).mean(axis=1)
+    low, high = np.percentile(means, [2.5, 97.5])
+    return float(low), float(high)
+
+
 def summarize(results: Sequence[EpisodeResult]) -> EvalSummary:
     if not results:
         raise ValueError("No episodes to summarise.")
@@ -57,6 +77,32 @@ def evaluate_policy(
     results = run_episodes(env_config, policy, range(seed, seed + episodes), workers=workers, progress=progress,
                            description="eval")
     return summarize(results), results
+
+
+def evaluate_run(run: Path, episodes: int, *, seed: int = 10000, workers: int = 1, progress: bool = True,
+                 reuse: bool = False) -> dict:
+    """A trained run's student on held-out seeds seed … seed+episodes-1.
+
+    The report (summary, per-episode results, the checkpoint's sha256) is also
+    written to RUN/eval_seed<seed>_n<episodes>.json; `reuse=True` returns that
+    file instead when it was made from the same checkpoint.
+    """
+    from dexvil.policy import StudentPolicy, checkpoint_dir, read_run_config
+
+    run = Path(run)
+    path = run / f"eval_seed{seed}_n{episodes}.json"
+    weights = hashlib.sha256((checkpoint_dir(run) / "model.safetensors").read_bytes()).hexdigest()
+    if reuse and path.is_file():
+        report = json.loads(path.read_text())
+        if report.get("checkpoint_sha256") == weights:
+            return report
+    config = read_run_config(run)
+    summary, results = evaluate_policy(config.env, StudentPolicy.load(run), episodes, seed=seed, workers=workers,
+                                       progress=progress)
+    report = {"run": str(run), "task": config.env.task, "seeds": [seed, seed + episodes - 1], **summary.as_dict(),
+              "checkpoint_sha256": weights, "per_episode": [asdict(r) for r in results]}
+    path.write_text(json.dumps(report, indent=2) + "\n")
+    return report
 
 
 def record_video(

@@ -7,7 +7,6 @@ Runs are executed by `dexvil.reproduce`.
 from __future__ import annotations
 
 import json
-
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,7 +14,7 @@ from dexvil.tasks import get_task
 
 EXPERIMENTS = ("fig4", "fig5", "table1")
 TABLE1_VIEWS = ("view_1", "view_2", "view_3", "view_4", "view_5", "vil_camera")
-"""Table I's six pen viewpoints; the sixth is `vil_camera`, the camera of every other experiment (DESIGN.md)."""
+"""Table I's six pen viewpoints; the sixth is `vil_camera`, the camera of every other experiment."""
 TABLE1_SEE_THROUGH = ("view_3_no_table", "view_5_no_table")
 """view_3 and view_5 with the table hidden from the camera: both sit below the opaque table top, which is all they
 see in the shipped scene; these extra columns (not in the paper) test whether the authors' renderer saw through it."""
@@ -24,6 +23,10 @@ TABLE1_CAMERAS = TABLE1_VIEWS + TABLE1_SEE_THROUGH
 PAPER_TABLE1 = {False: (88, 91, 88, 83, 76, 91), True: (89, 93, 93, 87, 84, 93)}
 """The paper's Table I, success % per view, without and with touch (contact sensing)."""
 RESULT = "result.json"
+FINAL_EPISODES = "final_episodes.json"
+"""Beside a result.json: the final student's per-episode results on the held-out final seeds."""
+FINAL_SEED = 100_000
+"""First seed of the final evaluation: far from collection (0+, 1000·seed+) and per-round evaluation (10000+)."""
 
 
 @dataclass(frozen=True)
@@ -44,17 +47,39 @@ class Budget:
     table1_epochs: int
     batch_size: int = 128
     workers: int = 2
+    final_episodes: int = 0
+    """Held-out episodes (seeds FINAL_SEED+) for each run's final student; 0: none."""
+    task_sizes: tuple[tuple[str, int], ...] = ()
+    """(task, frame size) where a task departs from `size`."""
+    experts: tuple[tuple[str, str], ...] = ()
+    """(task, expert variant) where a task's teacher is not hand_dapg."""
+    rl_seeds: int | None = None
+    """Seeds of the visual-RL baseline (default: as many as the other runs)."""
+
+    def size_for(self, task: str) -> int:
+        return dict(self.task_sizes).get(task, self.size)
+
+    def expert_for(self, task: str) -> str:
+        return dict(self.experts).get(task, "hand_dapg")
 
 
 BUDGETS: dict[str, Budget] = {
     # Seconds: every code path once, for CI.
     "smoke": Budget(size=32, rounds=2, episodes_per_round=1, epochs_per_round=1, eval_episodes=1, rl_timesteps=64,
                     rl_n_steps=32, rl_envs=1, rl_ppo_epochs=1, table1_demos=2, table1_epochs=1, batch_size=64,
-                    workers=1),
+                    workers=1, final_episodes=2),
     # One figure for one task in well under 2 hours on a 2-core CPU (see docs/results/README.md for wall times).
     "cpu": Budget(size=64, rounds=4, episodes_per_round=20, epochs_per_round=3, eval_episodes=30, rl_timesteps=20_000,
                   rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3, table1_demos=50, table1_epochs=5),
-    # The authors' settings (DESIGN.md): for a GPU machine.
+    # The paper's setting at 64² (relocate at the paper's 128²: its ball is 2-3 px wide at 64²), sized so that a
+    # 2-core CPU reaches the paper's level: 5 rounds of 40 trajectories, 3 epochs per round on the aggregate, 100
+    # final held-out episodes; pen learns from hand_vil's pen.pickle_cp (0.86-0.89 in this simulator, hand_dapg
+    # 0.78). Hours per task on 2 cores (docs/results/README.md has the measured times).
+    "cpu-long": Budget(size=64, rounds=5, episodes_per_round=40, epochs_per_round=3, eval_episodes=50,
+                       rl_timesteps=20_000, rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3, table1_demos=200,
+                       table1_epochs=10, final_episodes=100, task_sizes=(("relocate", 128),),
+                       experts=(("pen", "hand_vil_cp"),), rl_seeds=1),
+    # The authors' settings: for a GPU machine.
     "paper": Budget(size=128, rounds=10, episodes_per_round=50, epochs_per_round=10, eval_episodes=100,
                     rl_timesteps=1_000_000, rl_n_steps=2048, rl_envs=8, rl_ppo_epochs=10, table1_demos=200,
                     table1_epochs=20, workers=8),
@@ -82,8 +107,8 @@ class RunSpec:
         return self.folder(root) / "run"
 
 
-def plan(experiment: str, tasks: tuple[str, ...], seeds: int) -> list[RunSpec]:
-    """The runs of `experiment` (table1 is pen only)."""
+def plan(experiment: str, tasks: tuple[str, ...], seeds: int, rl_seeds: int | None = None) -> list[RunSpec]:
+    """The runs of `experiment` (table1 is pen only); visual RL with `rl_seeds` seeds (default: `seeds`)."""
     if experiment not in EXPERIMENTS:
         raise ValueError(f"Unknown experiment {experiment!r}: choose one of {', '.join(EXPERIMENTS)}.")
     for task in tasks:
@@ -94,7 +119,8 @@ def plan(experiment: str, tasks: tuple[str, ...], seeds: int) -> list[RunSpec]:
         names = ("touch", "no-touch")
     else:
         tasks, names = ("pen",), tuple(f"{view}/{touch}" for view in TABLE1_CAMERAS for touch in ("touch", "no-touch"))
-    return [RunSpec(experiment, task, name, seed) for task in tasks for name in names for seed in range(seeds)]
+    return [RunSpec(experiment, task, name, seed) for task in tasks for name in names
+            for seed in range(seeds if name != "visual-rl" or rl_seeds is None else min(seeds, rl_seeds))]
 
 
 def read_results(root: Path) -> list[dict]:

@@ -94,22 +94,35 @@ def plot_reproduction(root: Path) -> list[Path]:
 
 
 def _plot_curves(runs: list[dict], out: Path, title: str) -> Path:
-    """Success (mean ± std over seeds) against trajectories and against wall time, one line per run name."""
+    """Success against trajectories and against wall time, one line per run name: the mean over seeds with a 95%
+    interval resampling seeds and episodes (`seed_bootstrap_interval`); a diamond with its interval marks the
+    final held-out evaluation where the budget has one."""
     import numpy as np
+
+    from dexvil.evaluate import seed_bootstrap_interval
 
     figure, axes = plt.subplots(1, 2, figsize=(10, 3.8), dpi=110, sharey=True)
     for name in sorted({r["name"] for r in runs}):
-        curves = [r["curve"] for r in runs if r["name"] == name]
+        named = [r for r in runs if r["name"] == name]
+        curves = [r["curve"] for r in named]
         points = min(len(c) for c in curves)
         success = np.array([[c[i]["success_rate"] for i in range(points)] for c in curves])
+        episodes = np.array([[c[i].get("eval_episodes", r["settings"]["eval_episodes"]) for i in range(points)]
+                             for c, r in zip(curves, named)])
+        bands = np.array([seed_bootstrap_interval(success[:, i], episodes[:, i]) for i in range(points)])
+        finals = [r["final"] for r in named if "final" in r]
         for axis, key in zip(axes, ("trajectories", "wall_seconds")):
             x = np.array([[c[i][key] for i in range(points)] for c in curves]).mean(axis=0)
             line, = axis.plot(x, success.mean(axis=0), "o-", label=f"{name} ({len(curves)} seed(s))")
-            axis.fill_between(x, success.mean(axis=0) - success.std(axis=0), success.mean(axis=0) + success.std(axis=0),
-                              color=line.get_color(), alpha=0.2)
+            axis.fill_between(x, bands[:, 0], bands[:, 1], color=line.get_color(), alpha=0.2)
+            if finals:
+                rate = np.mean([f["success_rate"] for f in finals])
+                low, high = seed_bootstrap_interval([f["success_rate"] for f in finals], [f["episodes"] for f in finals])
+                axis.errorbar([x[-1]], [rate], yerr=[[rate - low], [high - rate]], fmt="D", color=line.get_color(),
+                              capsize=3, markersize=5)
     axes[0].set_xlabel("trajectories")
     axes[1].set_xlabel("wall time (s)")
-    axes[0].set_ylabel("held-out success")
+    axes[0].set_ylabel("held-out success (95% interval over seeds and episodes)")
     axes[0].set_ylim(-0.02, 1.05)
     axes[0].legend(loc="best", fontsize=8)
     figure.suptitle(title)
@@ -124,14 +137,21 @@ def _write_table1(runs: list[dict], out: Path) -> Path:
     """Markdown: success % per pen view, without and with touch, beside the paper's Table I."""
     import numpy as np
 
+    from dexvil.evaluate import seed_bootstrap_interval
     from dexvil.experiments import PAPER_TABLE1, TABLE1_CAMERAS, TABLE1_SEE_THROUGH
 
     def measured(view: str, touch: str) -> str:
-        rates = [r["success_rate"] for r in runs if r["name"] == f"{view}/{touch}"]
-        return f"{100 * np.mean(rates):.0f} (n={len(rates)})" if rates else "–"
+        cell_runs = [r for r in runs if r["name"] == f"{view}/{touch}"]
+        if not cell_runs:
+            return "–"
+        rates = [r.get("final", r)["success_rate"] for r in cell_runs]
+        episodes = [r["final"]["episodes"] if "final" in r else r["settings"]["eval_episodes"] for r in cell_runs]
+        low, high = seed_bootstrap_interval(rates, episodes)
+        return f"{100 * np.mean(rates):.0f} ({100 * low:.0f}-{100 * high:.0f}, n={len(rates)})"
 
     budget = sorted({r["budget"] for r in runs})
-    lines = [f"Table I, pen: held-out success % by viewpoint (budget {', '.join(budget)}; mean over seeds).", "",
+    lines = [f"Table I, pen: held-out success % by viewpoint (budget {', '.join(budget)}; mean over seeds, its 95% "
+             "interval over seeds and episodes, seeds n; the final held-out evaluation where the budget has one).", "",
              "| | " + " | ".join(TABLE1_CAMERAS) + " |", "|---" * (len(TABLE1_CAMERAS) + 1) + "|"]
     for touch, label in ((False, "without touch"), (True, "with touch")):
         key = "touch" if touch else "no-touch"

@@ -51,8 +51,8 @@ def choose_gl_backend(environ: MutableMapping[str, str] = os.environ) -> str:
 def create_renderer(model: mujoco.MjModel, size: int, quality: str = "fast") -> mujoco.Renderer:
     """A `size`×`size` offscreen renderer for `model`.
 
-    `quality="fast"` turns off multisampling, shadows and reflections (10× faster
-    in software GL, see DESIGN.md); `"paper"` keeps MuJoCo's defaults. The fast
+    `quality="fast"` turns off multisampling, shadows and reflections (~11× faster
+    in software GL, benchmarks/bench_env.py); `"paper"` keeps MuJoCo's defaults. The fast
     setting changes `model.vis`, so give each env its own model.
     """
     import mujoco

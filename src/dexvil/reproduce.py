@@ -22,9 +22,19 @@ from tqdm.auto import tqdm
 
 from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
 from dexvil.algos.dagger import BetaSchedule, DaggerConfig, run_dagger
-from dexvil.experiments import BUDGETS, RESULT, TABLE1_CAMERAS, Budget, RunSpec, plan
 from dexvil.errors import DexvilError
+from dexvil.experiments import (
+    BUDGETS,
+    FINAL_EPISODES,
+    FINAL_SEED,
+    RESULT,
+    TABLE1_CAMERAS,
+    Budget,
+    RunSpec,
+    plan,
+)
 from dexvil.plots import contact_sheet
+
 
 def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, out: Path,
               progress: bool = True, executor: str = "local", gpus_per_run: float = 0.0) -> list[dict]:
@@ -37,7 +47,7 @@ def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, 
     """
     if budget not in BUDGETS:
         raise ValueError(f"Unknown budget {budget!r}: choose one of {', '.join(BUDGETS)}.")
-    runs = plan(experiment, tasks, seeds)
+    runs = plan(experiment, tasks, seeds, BUDGETS[budget].rl_seeds)
     todo = [spec for spec in runs if not (spec.folder(out) / RESULT).is_file()]
     if executor == "ray":
         _run_on_ray(todo, budget, Path(out), gpus_per_run, progress)
@@ -58,11 +68,28 @@ def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) 
     curve = _execute(spec, settings, out, progress)
     result = {**asdict(spec), "budget": budget, "settings": asdict(settings), "curve": curve,
               "success_rate": curve[-1]["success_rate"], "wall_seconds": curve[-1]["wall_seconds"],
-              "run_folder": str(spec.run_folder(out).relative_to(out))}
+              "run_folder": str(spec.run_folder(out).relative_to(out)), "size": settings.size_for(spec.task),
+              "expert": settings.expert_for(spec.task)}
     path = spec.folder(out) / RESULT
     path.parent.mkdir(parents=True, exist_ok=True)
+    if settings.final_episodes:
+        result["final"] = _final_evaluation(spec, settings, out, progress)
     path.write_text(json.dumps(result, indent=2) + "\n")
     return path
+
+
+def _final_evaluation(spec: RunSpec, budget: Budget, out: Path, progress: bool) -> dict:
+    """The run's last student on `final_episodes` seeds from FINAL_SEED, which no training or selection used;
+    its per-episode results go beside result.json (FINAL_EPISODES)."""
+    from dexvil.evaluate import evaluate_run
+
+    report = evaluate_run(spec.run_folder(out), budget.final_episodes, seed=FINAL_SEED, workers=budget.workers,
+                          progress=progress, reuse=True)
+    episodes = [{"seed": e["seed"], "success": e["success"], "goal_achieved_steps": e["goal_achieved_steps"],
+                 "steps": e["length"]} for e in report["per_episode"]]
+    (spec.folder(out) / FINAL_EPISODES).write_text(json.dumps(episodes, indent=1) + "\n")
+    return {"success_rate": report["success_rate"], "success_ci95": report["success_ci95"],
+            "episodes": report["episodes"], "seeds": report["seeds"]}
 
 
 def _run_on_ray(todo: list[RunSpec], budget: str, out: Path, gpus: float, progress: bool) -> None:
@@ -112,12 +139,13 @@ def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[
     decay = 1.0 if spec.name == "bc" else 0.2  # BC: β = 1 in every round; DAgger: the authors' 1, 0.2, 0.04, ...
     config = DaggerConfig(task=spec.task, rounds=budget.rounds, episodes_per_round=budget.episodes_per_round,
                           epochs_per_round=budget.epochs_per_round, schedule=BetaSchedule(beta0=1.0, decay=decay),
-                          size=budget.size, workers=budget.workers, seed=1000 * spec.seed,
-                          eval_episodes=budget.eval_episodes)
+                          size=budget.size_for(spec.task), workers=budget.workers, seed=1000 * spec.seed,
+                          eval_episodes=budget.eval_episodes, variant=budget.expert_for(spec.task))
     history = run_dagger(config=config, out=folder, options=PolicyOptions(touch=touch),
                          train=TrainConfig(batch_size=budget.batch_size, seed=spec.seed), progress=progress)
     return [{"trajectories": r["trajectories"], "wall_seconds": r["wall_seconds"], "steps": r["steps"],
-             "success_rate": r["success_rate"], "beta": r["beta"]} for r in history]
+             "success_rate": r["success_rate"], "eval_episodes": budget.eval_episodes, "beta": r["beta"]}
+            for r in history]
 
 
 def _visual_rl(spec: RunSpec, budget: Budget, folder: Path, progress: bool) -> list[dict]:
@@ -129,11 +157,12 @@ def _visual_rl(spec: RunSpec, budget: Budget, folder: Path, progress: bool) -> l
                       batch_size=min(256, per_iteration), n_epochs=budget.rl_ppo_epochs,
                       eval_every=max(1, iterations // 4), eval_episodes=budget.eval_episodes,
                       eval_workers=budget.workers, seed=spec.seed)
-    train_visual_rl(task=spec.task, out=folder, size=budget.size, config=config,
+    train_visual_rl(task=spec.task, out=folder, size=budget.size_for(spec.task), config=config,
                     resume=(folder / "config.json").exists(), progress=progress)
     lines = [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines() if line.strip()]
     return [{"trajectories": m["trajectories"], "wall_seconds": m["wall_seconds"], "steps": m["step"],
-             "success_rate": m["success_rate"]} for m in lines if m.get("success_rate") is not None]
+             "success_rate": m["success_rate"], "eval_episodes": budget.eval_episodes}
+            for m in lines if m.get("success_rate") is not None]
 
 
 def _table1_run(spec: RunSpec, view: str, touch: bool, budget: Budget, root: Path, folder: Path,
@@ -145,7 +174,7 @@ def _table1_run(spec: RunSpec, view: str, touch: bool, budget: Budget, root: Pat
                                          eval_episodes=budget.eval_episodes, eval_workers=budget.workers),
                       resume=(folder / "config.json").exists(), progress=progress)
     return [{"trajectories": budget.table1_demos, "wall_seconds": time.perf_counter() - start, "steps": result.steps,
-             "success_rate": result.success_rate}]
+             "success_rate": result.success_rate, "eval_episodes": budget.eval_episodes}]
 
 
 def _table1_dataset(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> Path:
@@ -155,8 +184,9 @@ def _table1_dataset(spec: RunSpec, budget: Budget, root: Path, progress: bool) -
 
     folder = Path(root) / "table1" / "pen"
     collected, views = folder / f"rollouts_seed{spec.seed}.hdf5", folder / f"views_seed{spec.seed}.hdf5"
-    collect(CollectConfig(task="pen", episodes=budget.table1_demos, out=collected, size=budget.size,
-                          workers=budget.workers, seed=1000 * spec.seed), progress=False)
-    rerender(collected, views, TABLE1_CAMERAS, budget.size, workers=budget.workers, progress=progress)
+    collect(CollectConfig(task="pen", episodes=budget.table1_demos, out=collected, size=budget.size_for("pen"),
+                          workers=budget.workers, seed=1000 * spec.seed, variant=budget.expert_for("pen")),
+            progress=False)
+    rerender(collected, views, TABLE1_CAMERAS, budget.size_for("pen"), workers=budget.workers, progress=progress)
     contact_sheet(views, TABLE1_CAMERAS, folder / "views.png", step=50)
     return views

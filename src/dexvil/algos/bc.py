@@ -24,8 +24,8 @@ import torch
 from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
-from dexvil.data.dataset import SAMPLERS, DemoDataset, sample_order
-from dexvil.data.hdf5 import DatasetError, open_hdf5, read_env_args
+from dexvil.data.dataset import DemoDataset, check_sampler, sample_order
+from dexvil.data.hdf5 import DatasetError, episode_lengths, open_hdf5, read_env_args
 from dexvil.distributed import join_group
 from dexvil.errors import DexvilError
 from dexvil.evaluate import EvalSummary, summarize
@@ -156,6 +156,7 @@ def train_bc(
         keep_freed_memory()  # ~1.8× faster steps: no page faults for every step's activations
     with open_hdf5(dataset) as file:
         env_args = read_env_args(file)
+        check_sampler(config.sampler, config.window, episode_lengths(file, "train"), dataset)
     run_config = _run_config(out, env_args, options, config, resume) if group.is_main else None
     if group.is_main and not resume:
         write_run_config(out, run_config)
@@ -347,10 +348,6 @@ def _describe(metrics: dict, epochs: int) -> str:
 def _check(config: TrainConfig) -> None:
     if config.augment not in AUGMENTATIONS:
         raise ValueError(f"Unknown augmentation {config.augment!r}: choose one of {', '.join(AUGMENTATIONS)}.")
-    if config.sampler not in SAMPLERS:
-        raise ValueError(f"Unknown sampler {config.sampler!r}: choose one of {', '.join(SAMPLERS)}.")
-    if config.window < 1:
-        raise ValueError(f"--window must be at least 1 step, got {config.window}.")
     if config.precision not in PRECISIONS:
         raise ValueError(f"Unknown precision {config.precision!r}: choose one of {', '.join(PRECISIONS)}.")
     if config.epochs < 1 or config.batch_size < 1 or not config.lr > 0:

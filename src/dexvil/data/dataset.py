@@ -19,6 +19,7 @@ import torch
 from dexvil.data.hdf5 import (
     DatasetError,
     compute_stats,
+    episode_lengths,
     image_key,
     open_hdf5,
     read_env_args,
@@ -41,14 +42,26 @@ def frame_stack_indices(episode_lengths: list[int], frames: int) -> np.ndarray:
     return np.maximum(rows[:, None] + offsets[None, :], starts[:, None])
 
 
+def check_sampler(sampler: str, window: int, episode_lengths: list[int], path: Path) -> None:
+    """Refuse an unknown sampler, a window under 1 step, or windows longer than the shortest episode."""
+    if sampler not in SAMPLERS:
+        raise ValueError(f"Unknown sampler {sampler!r}: choose one of {', '.join(SAMPLERS)}.")
+    if window < 1:
+        raise ValueError(f"The sampler's window must be at least 1 step, got --window {window}.")
+    shortest = min(episode_lengths, default=window)  # no episodes: the dataset's own error says so
+    if sampler == "windows" and window > shortest:
+        raise DatasetError(
+            f"The window of {window} steps is longer than {path}'s shortest episode ({shortest} steps): "
+            f"choose --window {shortest} or less, or --sampler iid."
+        )
+
+
 def window_order(episode_lengths: list[int], window: int, generator: torch.Generator) -> torch.Tensor:
     """A permutation of all samples made of shuffled runs of `window` consecutive steps of one episode.
 
     Each episode is cut into runs at a random phase (so the cuts move between
     epochs; the runs at its two ends may be shorter); every sample appears once.
     """
-    if window < 1:
-        raise ValueError(f"The sampler's window must be at least 1 step, got {window}.")
     runs = []
     start = 0
     for length in episode_lengths:
@@ -61,16 +74,9 @@ def window_order(episode_lengths: list[int], window: int, generator: torch.Gener
 
 def sample_order(data: DemoDataset, sampler: str, window: int, generator: torch.Generator) -> torch.Tensor:
     """One epoch's order of `data`'s samples: i.i.d. (a permutation) or runs of `window` steps."""
-    if sampler not in SAMPLERS:
-        raise ValueError(f"Unknown sampler {sampler!r}: choose one of {', '.join(SAMPLERS)}.")
+    check_sampler(sampler, window, data.episode_lengths, data.path)
     if sampler == "iid":
         return torch.randperm(len(data), generator=generator)
-    shortest = min(data.episode_lengths)
-    if window > shortest:
-        raise DatasetError(
-            f"The window of {window} steps is longer than {data.path}'s shortest episode ({shortest} steps): "
-            f"choose --window {shortest} or less, or --sampler iid."
-        )
     return window_order(data.episode_lengths, window, generator)
 
 
@@ -111,7 +117,7 @@ class DemoDataset(torch.utils.data.Dataset):
                 )
             train = split_demos(file, "train") or self.demos
             stats = stored_stats(file, train)
-            lengths = [int(file[f"data/{name}"].attrs["num_samples"]) for name in self.demos]
+            lengths = episode_lengths(file, split)
             arrays = self._read(file, lengths)
         if stats is None:
             with open_hdf5(self.path) as file:

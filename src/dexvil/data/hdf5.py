@@ -115,6 +115,11 @@ def split_demos(file: h5py.File, split: str) -> list[str]:
     return [name for name in demos if is_valid_episode(demo_index(name)) == (split == "valid")]
 
 
+def episode_lengths(file: h5py.File, split: str) -> list[int]:
+    """Steps of each finished episode of a split, in `split_demos` order."""
+    return [int(file[f"data/{name}"].attrs["num_samples"]) for name in split_demos(file, split)]
+
+
 def compute_stats(file: h5py.File, demos: Iterable[str]) -> dict[str, np.ndarray]:
     """Mean and std of proprioception and actions over `demos` (float32)."""
     demos = list(demos)
