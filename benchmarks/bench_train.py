@@ -312,19 +312,21 @@ def print_tables(report: dict) -> None:
         print(f"| {r['layer']} | {r['frames']} | {r['channels_last_ms']:.3f} | {r['contiguous_ms']:.3f} "
               f"| {r['contiguous_ms'] / r['channels_last_ms']:.2f}× |")
     print("\n## act (1 thread, as in a worker) and evaluation (door, 2 workers)\n")
-    print("| encoder | size | act ms/step: before | whole stack | new frame only | before / new frame |")
-    print("|---|---:|---:|---:|---:|---:|")
-    acts = report["act"]
-    for before, full, cached in zip(acts[::3], acts[1::3], acts[2::3]):
-        print(f"| {before['encoder']} | {before['size']} | {before['act_ms']:.2f} | {full['act_ms']:.2f} "
-              f"| {cached['act_ms']:.2f} | {before['act_ms'] / cached['act_ms']:.2f}× |")
+    print_acting(report["act"], ("encoder", "size"), "act_ms", "act ms/step", lower_is_better=True)
     if report["eval"]:
-        print("\n| size | eval episodes/s: before | whole stack | new frame only | new frame / before |")
-        print("|---:|---:|---:|---:|---:|")
-        evals = report["eval"]
-        for before, full, cached in zip(evals[::3], evals[1::3], evals[2::3]):
-            print(f"| {before['size']} | {before['episodes_per_s']:.2f} | {full['episodes_per_s']:.2f} "
-                  f"| {cached['episodes_per_s']:.2f} | {cached['episodes_per_s'] / before['episodes_per_s']:.2f}× |")
+        print()
+        print_acting(report["eval"], ("size",), "episodes_per_s", "eval episodes/s", lower_is_better=False)
+
+
+def print_acting(rows: list[dict], keys: tuple[str, ...], value: str, label: str, lower_is_better: bool) -> None:
+    """One line per configuration: its three ways of acting (ACTING's order) and the gain of the last over the first."""
+    print("| " + " | ".join(keys) + f" | {label}: " + " | ".join(name for name, _, _ in ACTING) + " | gain |")
+    print("|" + "---|" * len(keys) + "---:|" * (len(ACTING) + 1))
+    for start in range(0, len(rows), len(ACTING)):
+        ways = rows[start : start + len(ACTING)]
+        gain = ways[0][value] / ways[-1][value] if lower_is_better else ways[-1][value] / ways[0][value]
+        print("| " + " | ".join(str(ways[0][key]) for key in keys) + " | "
+              + " | ".join(f"{way[value]:.2f}" for way in ways) + f" | {gain:.2f}× |")
 
 
 def main() -> None:

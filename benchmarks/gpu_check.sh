@@ -3,15 +3,15 @@
 #
 # The device machines have PyTorch but no MuJoCo or gymnasium and no network. Prepare once, here:
 #   benchmarks/gpu_check.sh --prepare     # wheels into .whl/, expert files into .experts/ (both git-ignored)
-# then on the GPU machine, from the repository root, carrying .whl and .experts:
+# (about 52 MB), then on the GPU machine, from the repository root, carrying .whl and .experts:
 #   benchmarks/gpu_check.sh [--out DIR]   # any further flags go to gpu_check.py
 set -euo pipefail
 cd "$(dirname "$0")/.."
 WHEELS=(mujoco==4.0.1 mujoco-core==4.0.1 mujoco-studio==4.0.1 mujoco-studio-wasm==4.0.1 gymnasium==1.4.0
         gymnasium-robotics==1.4.2 farama-notifications==0.0.6 glfw==2.11.1 pyopengl==3.1.10 pettingzoo==1.28.0)
 if [[ "${1:-}" == "--prepare" ]]; then
-    grep -qx '/.whl/' .git/info/exclude || echo /.whl/ >> .git/info/exclude
-    grep -qx '/.experts/' .git/info/exclude || echo /.experts/ >> .git/info/exclude
+    grep -qsx '/.whl/' .git/info/exclude || echo /.whl/ >> .git/info/exclude
+    grep -qsx '/.experts/' .git/info/exclude || echo /.experts/ >> .git/info/exclude
     python3 -m pip download --quiet --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
         --platform manylinux_2_28_x86_64 --platform manylinux_2_17_x86_64 --platform manylinux2014_x86_64 \
         --platform manylinux1_x86_64 --platform any -d .whl "${WHEELS[@]}"

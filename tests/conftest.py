@@ -1,4 +1,9 @@
-"""Test set-up: experts come from ../shared/experts, the cache is per test session."""
+"""Test set-up: the expert files come from a local mirror when there is one, else from their public URLs.
+
+`DEXVIL_EXPERTS_URL` names the mirror (the Makefile sets it to the workspace's copy when one sits beside the
+checkout); set to an empty value, or with no copy beside the checkout, the tests download the published files
+once into the user cache, as a user's machine does. Converted experts go to a fresh cache per test session.
+"""
 
 from __future__ import annotations
 
@@ -7,9 +12,10 @@ from pathlib import Path
 
 import pytest
 
-SHARED_EXPERTS = Path(__file__).resolve().parents[2] / "shared" / "experts"
-# Before dexvil is imported anywhere: a mirror of the expert files, laid out like shared/experts/.
-os.environ.setdefault("DEXVIL_EXPERTS_URL", str(SHARED_EXPERTS))
+WORKSPACE_MIRROR = Path(__file__).resolve().parents[2] / "shared" / "experts"
+# Before dexvil is imported anywhere.
+if "DEXVIL_EXPERTS_URL" not in os.environ and (WORKSPACE_MIRROR / "hand_dapg").is_dir():
+    os.environ["DEXVIL_EXPERTS_URL"] = str(WORKSPACE_MIRROR)
 
 import dexvil  # noqa: E402  (chooses MUJOCO_GL before any test module imports mujoco)
 
@@ -18,10 +24,20 @@ assert dexvil.__version__
 
 @pytest.fixture(scope="session")
 def experts_dir() -> Path:
-    path = Path(os.environ["DEXVIL_EXPERTS_URL"].removeprefix("file://"))
-    if not (path / "hand_dapg").is_dir():
-        pytest.fail(f"The expert files are not at {path}: set DEXVIL_EXPERTS_URL to a copy of shared/experts.")
-    return path
+    """A folder of the original expert files, laid out like the manifest's paths."""
+    from dexvil.experts import ExpertFetchError, mirror_experts
+
+    source = os.environ.get("DEXVIL_EXPERTS_URL", "").removeprefix("file://")
+    if source:
+        if not (Path(source) / "hand_dapg").is_dir():
+            pytest.fail(f"DEXVIL_EXPERTS_URL={source} holds no expert files (hand_dapg/...): fix it, or unset it "
+                        "to download the published files.")
+        return Path(source)
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "dexvil-test-experts"
+    try:
+        return mirror_experts(cache)
+    except ExpertFetchError as error:
+        pytest.fail(f"This machine seems offline: the published expert files could not be downloaded. {error}")
 
 
 @pytest.fixture(scope="session", autouse=True)

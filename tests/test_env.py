@@ -218,3 +218,40 @@ def test_no_table_views_see_through_the_table_top():
     assert below.std() < 12, "view_3 sees only the table's underside"
     assert through.std() > 2 * below.std() and np.abs(through.astype(int) - below).mean() > 20
     env.close()
+
+
+def test_gymnasium_ids_make_vectorise_and_pass_the_checker():
+    import gymnasium
+
+    from dexvil.registration import env_id
+
+    assert [env_id(task) for task in TASKS] == ["dexvil/Door-v0", "dexvil/Hammer-v0", "dexvil/Pen-v0",
+                                                "dexvil/Relocate-v0"]
+    env = gymnasium.make("dexvil/Relocate-v0", camera="fixed", size=32, frames=2, touch="raw", proprio=False,
+                         quality="fast")
+    try:
+        assert env.spec.max_episode_steps == 200 and env.unwrapped.camera == "fixed"
+        obs, _ = env.reset(seed=0)
+        assert obs["rgb"].shape == (2, 32, 32, 3) and "proprio" not in obs and obs["touch"].shape == (21,)
+        check_env(env.unwrapped, skip_render_check=True)
+    finally:
+        env.close()
+    pen = gymnasium.make("dexvil/Pen-v0", size=32)
+    try:
+        pen.reset(seed=1)
+        steps, done = 0, False
+        while not done:
+            *_, terminated, truncated, _ = pen.step(pen.action_space.sample())
+            steps, done = steps + 1, terminated or truncated
+        assert steps == 100, "the task's horizon"
+    finally:
+        pen.close()
+    vector = gymnasium.make_vec("dexvil/Door-v0", num_envs=2, vectorization_mode="async",
+                                vector_kwargs={"context": "spawn"}, size=32)
+    try:
+        obs, _ = vector.reset(seed=[3, 4])
+        assert obs["rgb"].shape == (2, 3, 32, 32, 3)
+        obs, reward, terminated, truncated, _ = vector.step(vector.action_space.sample())
+        assert reward.shape == (2,) and not terminated.any() and not truncated.any()
+    finally:
+        vector.close()

@@ -1,12 +1,14 @@
 """The expert reader, store and policy, on the real published files."""
 
 import pickle
+import re
 import shutil
 
 import numpy as np
 import pytest
 
 from dexvil.evaluate import summarize
+from dexvil.experts import pickle_reader
 from dexvil.experts import (
     MANIFEST,
     ChecksumError,
@@ -71,12 +73,58 @@ def _marker_pickles(marker):
     }
 
 
-def test_malicious_pickles_are_refused_without_running(tmp_path):
+REFUSALS = {  # each crafted payload and the sentence that refuses it (not the catch-all for unreadable bytes)
+    "os.system": r"Refused posix\.system: an expert policy file never needs it",
+    "builtins.eval": r"Refused builtins\.eval",
+    "getattr on a real object": r"Refused getattr\(<class 'numpy\.ndarray'>, 'tofile'\)",
+    "getattr to a dunder": r"Refused getattr\(<class '[\w.]*mjrl\.x\.Y'>, '__class__'\)",
+    "unknown module": r"Refused subprocess\.Popen",
+    "inside an mjrl object": r"Refused posix\.system",
+    "object array": r"An array of Python objects is not allowed",
+    "persistent id": r"Refused a persistent reference",
+}
+
+
+@pytest.mark.parametrize("name", list(REFUSALS))
+def test_malicious_pickles_are_refused_by_name_without_running(name, tmp_path):
     marker = tmp_path / "pwned"
-    for name, payload in _marker_pickles(marker).items():
-        with pytest.raises(UnsafePickleError):
-            read_mjrl_policy(payload)
-        assert not marker.exists(), f"{name} ran code"
+    with pytest.raises(UnsafePickleError, match=REFUSALS[name]):
+        read_mjrl_policy(_marker_pickles(marker)[name])
+    assert not marker.exists(), f"{name} ran code"
+
+
+def _global(qualified: str) -> bytes:
+    """A pickle that only names the global `module.name`."""
+    module, name = qualified.rsplit(".", 1)
+    return b"c" + module.encode() + b"\n" + name.encode() + b"\n."
+
+
+EXACT = [*pickle_reader._REBUILDERS, "builtins.getattr", *pickle_reader._INERT_NAMES]
+"""Globals the reader allows by their full name (rebuilt by its own functions or inert)."""
+INERT_PREFIXES = {  # a module prefix whose every class becomes an inert placeholder: near misses outside it
+    "mjrl.policies.gaussian_mlp.MLP": ("mjrlx.policies.gaussian_mlp.MLP", "mjr.policies.MLP"),
+    "torch.nn.modules.linear.Linear": ("torch.nn.modulesx.linear.Linear", "torch.nn.functional.linear"),
+    "torch.nn.backends.thnn._get_thnn_function_backend": ("torch.nn.backendsx.thnn.f", "torch.nn.init.normal_"),
+}
+
+
+@pytest.mark.parametrize("qualified", EXACT)
+def test_each_allowed_global_loads_and_its_near_miss_is_refused(qualified):
+    with pytest.raises(UnsafePickleError, match="holds no mjrl policy"):  # allowed: it got past find_class
+        read_mjrl_policy(_global(qualified))
+    module, name = qualified.rsplit(".", 1)
+    for near in (f"{module}.{name}_", f"{module}x.{name}", f"{module}.__reduce__"):
+        with pytest.raises(UnsafePickleError, match=f"Refused {re.escape(near)}: an expert policy file never"):
+            read_mjrl_policy(_global(near))
+
+
+@pytest.mark.parametrize("qualified", list(INERT_PREFIXES))
+def test_inert_prefixes_stop_at_their_module(qualified):
+    with pytest.raises(UnsafePickleError, match="holds no mjrl policy"):
+        read_mjrl_policy(_global(qualified))
+    for near in INERT_PREFIXES[qualified]:
+        with pytest.raises(UnsafePickleError, match=f"Refused {re.escape(near)}: an expert policy file never"):
+            read_mjrl_policy(_global(near))
 
 
 def test_real_exploit_built_by_pickle_is_refused(tmp_path):
@@ -159,13 +207,38 @@ def test_import_known_unknown_and_mismatched_files(tmp_path, experts_dir):
         import_expert(experts_dir / "hand_dapg/pen-v0.pickle", "relocate", trust=True, cache=tmp_path)
 
 
+def test_mirror_downloads_each_published_file_once_and_checks_it(tmp_path, experts_dir, monkeypatch):
+    import dataclasses
+
+    from dexvil.experts import mirror_experts, store
+
+    published = tmp_path / "published"
+    shutil.copytree(experts_dir, published)
+    entries = [dataclasses.replace(e, url=(published / e.relpath).as_uri()) for e in MANIFEST]
+    monkeypatch.setattr(store, "MANIFEST", entries)  # the public URLs, served from this folder
+    mirror = mirror_experts(tmp_path / "mirror")
+    for entry in MANIFEST:
+        assert (mirror / entry.relpath).read_bytes() == (experts_dir / entry.relpath).read_bytes()
+    shutil.rmtree(published)
+    assert mirror_experts(tmp_path / "mirror") == mirror, "valid files are not read again"
+    (mirror / MANIFEST[0].relpath).unlink()
+    with pytest.raises(store.ExpertFetchError, match="Could not read .*check the network"):
+        mirror_experts(tmp_path / "mirror")
+    published.mkdir()
+    shutil.copytree(experts_dir, published, dirs_exist_ok=True)
+    (published / MANIFEST[0].relpath).write_bytes(b"tampered")
+    with pytest.raises(ChecksumError, match="changed or was tampered with; nothing was written"):
+        mirror_experts(tmp_path / "mirror")
+    assert not (mirror / MANIFEST[0].relpath).exists()
+
+
 def test_unknown_variant_is_a_clear_error():
     with pytest.raises(ValueError, match="Unknown expert variant 'best'.*hand_dapg, hand_vil, hand_vil_cp"):
         fetch_expert("door", "best")
 
 
 # ------------------------------------------------------------- expert success
-# shared/experts/README.md, seeds 0-49 at the DAPG horizon. hand_vil_cp's door policy is sensitive
+# The README's expert table (dexvil experts eval), seeds 0-49 at the DAPG horizon. hand_vil_cp's door policy is sensitive
 # to the env's observation convention (the state before mj_step's last substep), so it guards it.
 MEASURED = {
     ("door", "hand_dapg"): 1.00,
@@ -184,7 +257,7 @@ def test_experts_reproduce_the_measured_success(task, variant):
     assert summarize(results).success_rate == pytest.approx(MEASURED[task, variant])
 
 
-FULL_TABLE = {  # (task, horizon): (hand_dapg, hand_vil_cp), shared/experts/README.md
+FULL_TABLE = {  # (task, horizon): (hand_dapg, hand_vil_cp), the README's expert table
     ("door", 200): (1.00, 0.86),
     ("hammer", 200): (1.00, 1.00),
     ("pen", 100): (0.78, 0.86),

@@ -5,10 +5,12 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from dexvil.registration import register_envs
 from dexvil.render import choose_gl_backend
 
 # MuJoCo reads MUJOCO_GL when first imported: choose before anything imports it.
 choose_gl_backend()
+register_envs()  # gymnasium.make("dexvil/Door-v0", size=64, ...)
 
 __version__ = "0.1.0"
 

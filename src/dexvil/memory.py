@@ -4,7 +4,8 @@ A training step allocates and frees tens of MB of activations; by default glibc
 serves blocks above its mmap threshold with fresh mmaps and trims the heap, so
 every step page-faults its buffers in again (measured on 2 cores: ~2.5 M faults
 per 10 steps, a third of the step in the kernel). With mmap off and trimming off
-the memory is reused: `benchmarks/bench_train.py` measures ~1.8× more samples/s.
+the memory is reused: `benchmarks/bench_train.py` measures 1.25× more samples/s at
+64², 1.76× at 128² (the paper's network, batch 128).
 PyTorch has no caching allocator on CPU, and jemalloc/tcmalloc would need
 LD_PRELOAD before start, so dexvil sets glibc's own two knobs (`mallopt`).
 """

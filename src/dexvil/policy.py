@@ -128,9 +128,9 @@ class StudentPolicy:
     the observation's older frames (compared pixel for pixel, so a reset or a new
     seed without `reset()` never reuses a stale frame), with batch-norm folded into
     the convolutions (a snapshot of the weights: make a new policy after training
-    further); `cache_frames=False` encodes the whole stack at every step. Touch is binarised here
-    (raw > 0, as the env's binary mode), so the student acts the same in an env
-    that reports raw touch values (DAgger's recorder).
+    further); `cache_frames=False` encodes the whole stack at every step. Touch is
+    binarised here (raw > 0, as the env's binary mode), so the student acts the
+    same in an env that reports raw touch values (DAgger's recorder).
     """
 
     def __init__(self, model: VisuomotorPolicy, cache_frames: bool = True) -> None:
@@ -168,7 +168,7 @@ class StudentPolicy:
         else:
             features = self._encode(rgb)
         self._frames, self._features = rgb.copy(), features
-        proprio, touch = self._side_inputs({key: value[None] for key, value in obs.items() if key != "state"})
+        proprio, touch = self._side_inputs({key: obs[key][None] for key in ("proprio", "touch") if key in obs})
         mean = self.model.head(self.model.fuse_encoded(features.reshape(1, -1), proprio, touch))
         return self.model.unnormalise_action(mean.float()).cpu().numpy()[0]
 

@@ -3,10 +3,11 @@
 Batches are gathered from the in-memory (or device-resident) uint8 dataset by
 index, no DataLoader. By default an epoch visits runs of `window` consecutive
 steps of one episode (`sampler="windows"`), so that a batch's frame stacks
-share frames and late fusion encodes each distinct frame once (3× fewer CNN
-passes with 3-frame stacks); `sampler="iid"` draws samples independently. Every epoch ends with a validation loss, a checkpoint and
-a line of metrics.jsonl; every `eval_every` epochs the student is rolled out on
-held-out seeds in parallel workers. `resume=True` continues from the checkpoint.
+share frames and late fusion encodes each distinct frame once (~2.7× fewer CNN
+passes with 3-frame stacks); `sampler="iid"` draws samples independently.
+Every epoch ends with a validation loss, a checkpoint and a line of
+metrics.jsonl; every `eval_every` epochs the student is rolled out on held-out
+seeds in parallel workers. `resume=True` continues from the checkpoint.
 """
 
 from __future__ import annotations
@@ -153,7 +154,7 @@ def train_bc(
         raise ValueError(f"--batch-size {config.batch_size} must be a multiple of the {group.world} DDP processes.")
     if device.type == "cpu":
         torch.set_num_threads(max(1, available_cores() // group.world))
-        keep_freed_memory()  # ~1.8× faster steps: no page faults for every step's activations
+        keep_freed_memory()  # no page faults for every step's activations: 1.25× (64²) to 1.76× (128²) faster
     with open_hdf5(dataset) as file:
         env_args = read_env_args(file)
         check_sampler(config.sampler, config.window, episode_lengths(file, "train"), dataset)

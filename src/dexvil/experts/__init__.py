@@ -11,6 +11,7 @@ from dexvil.experts.store import (
     fetch_expert,
     import_expert,
     load_expert,
+    mirror_experts,
 )
 
 __all__ = [
@@ -29,5 +30,6 @@ __all__ = [
     "import_expert",
     "load_expert",
     "manifest_entry",
+    "mirror_experts",
     "read_mjrl_policy",
 ]

@@ -1,8 +1,9 @@
 """Fetch, verify, convert and cache expert policies.
 
 Original pickles come from their public URLs (or a mirror: `--source` or
-`DEXVIL_EXPERTS_URL`, a URL or a local folder laid out like
-`shared/experts/`), are checked against the manifest's sha256, read by the
+`DEXVIL_EXPERTS_URL`, a URL or a local folder laid out like the manifest's
+paths, `hand_dapg/door-v0.pickle`, ...; `mirror_experts` makes one), are
+checked against the manifest's sha256, read by the
 restricted unpickler and stored as safetensors + JSON under the cache
 (`$XDG_CACHE_HOME/dexvil/experts/<variant>/<task>.safetensors`).
 """
@@ -63,6 +64,27 @@ def fetch_expert(
         )
     _convert(data, task, variant, origin, target)
     return target
+
+
+def mirror_experts(folder: Path) -> Path:
+    """Download every manifest file from its public URL into `folder`, laid out as a mirror, sha256-checked.
+
+    Files already there with the right sha256 are kept, so a second call reads nothing.
+    """
+    folder = Path(folder)
+    for entry in MANIFEST:
+        target = folder / entry.relpath
+        if target.is_file() and sha256_bytes(target.read_bytes()) == entry.sha256:
+            continue
+        data = _read_source(entry.url)
+        if sha256_bytes(data) != entry.sha256:
+            raise ChecksumError(f"{entry.url} has sha256 {sha256_bytes(data)}, expected {entry.sha256}: "
+                                "the published file changed or was tampered with; nothing was written.")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        partial = target.with_suffix(".partial")
+        partial.write_bytes(data)
+        partial.replace(target)
+    return folder
 
 
 def import_expert(

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# The paper's Fig. 4, Fig. 5 and Table I at the cpu-long budget, resumable across machines and sessions.
+#
+#   scripts/cpu_long.sh [OUT]        # default OUT: results-cpu-long (git-ignored)
+#
+# OUT holds the runs (datasets, checkpoints: large). After each sweep, every finished run's result.json and
+# final_episodes.json, and the figures and Table I, are copied into docs/results/cpu-long/ (small, committed);
+# at the start they are copied back into OUT, so a fresh checkout skips the runs that have finished. A run that
+# was interrupted resumes from its own folder in OUT (by round, epoch or PPO iteration) when OUT is kept.
+# Run it from a worktree at a fixed commit: workers import the package from the source tree as it is.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT=${1:-results-cpu-long}
+DOCS=docs/results/cpu-long
+DEXVIL=${DEXVIL:-dexvil}
+
+copy_results() {  # copy_results FROM TO: result files, figures and tables, keeping the folder layout
+    (cd "$1" && find . \( -name result.json -o -name final_episodes.json -o -name '*.png' -o -name table1.md \) \
+        -not -path '*/run/*' -print0) | while IFS= read -r -d '' file; do
+        mkdir -p "$2/$(dirname "$file")" && cp "$1/$file" "$2/$file"
+    done
+}
+
+mkdir -p "$OUT" "$DOCS"
+copy_results "$DOCS" "$OUT"
+sweep() { "$DEXVIL" reproduce "$@" --budget cpu-long --out "$OUT"; copy_results "$OUT" "$DOCS"; }
+sweep fig4 --tasks pen --seeds 3
+sweep fig5 --tasks pen --seeds 3        # its touch runs are fig4's DAgger runs: run it in the same OUT
+sweep fig4 --tasks door hammer --seeds 3
+sweep fig4 --tasks relocate --seeds 3
+sweep fig5 --tasks relocate --seeds 3
+sweep table1 --seeds 1
