@@ -107,3 +107,12 @@ def test_sampler_flags_and_their_bad_input(door_dataset, tmp_path, capsys):
                  "--batch-size", "64", "--sampler", "iid", "--window", "8"]) == 0
     train = json.loads((tmp_path / "d" / "config.json").read_text())["train"]
     assert (train["sampler"], train["window"]) == ("iid", 8)
+
+
+def test_global_flags_apply_to_one_command_only(monkeypatch, capsys):
+    import os
+
+    monkeypatch.setenv("RAY_ADDRESS", "ray://elsewhere:10001")
+    assert main(["--executor", "local", "--ray-address", "ray://head:10001", "--gl", "egl", "tasks"]) == 0
+    assert "DEXVIL_EXECUTOR" not in os.environ and os.environ["RAY_ADDRESS"] == "ray://elsewhere:10001"
+    assert os.environ.get("MUJOCO_GL") == "egl", "set by `import dexvil` before, and left as it was"

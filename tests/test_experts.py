@@ -1,5 +1,6 @@
 """The expert reader, store and policy, on the real published files."""
 
+import importlib.metadata
 import pickle
 import re
 import shutil
@@ -254,9 +255,13 @@ def test_experts_reproduce_the_measured_success(task, variant):
     expert = load_expert(task, variant)
     results = run_episodes(EnvConfig(task=task, camera=None), expert, range(50), workers=2, progress=False)
     assert [r.seed for r in results] == list(range(50))
-    assert summarize(results).success_rate == pytest.approx(MEASURED[task, variant])
+    assert summarize(results).success_rate == pytest.approx(MEASURED[task, variant]), SIMULATOR_NOTE
 
 
+SIMULATOR_NOTE = (f"the expected rates were measured with mujoco 4.0.1 and gymnasium-robotics 1.4.2 (here: mujoco "
+                  f"{importlib.metadata.version('mujoco')}, gymnasium-robotics "
+                  f"{importlib.metadata.version('gymnasium-robotics')}); another simulator version can change "
+                  "the rollouts")
 FULL_TABLE = {  # (task, horizon): (hand_dapg, hand_vil_cp), the README's expert table
     ("door", 200): (1.00, 0.86),
     ("hammer", 200): (1.00, 1.00),
@@ -272,4 +277,4 @@ def test_full_measured_table(task, horizon):
     config = EnvConfig(task=task, camera=None, horizon=horizon)
     for variant, expected in zip(("hand_dapg", "hand_vil_cp"), FULL_TABLE[task, horizon]):
         results = run_episodes(config, load_expert(task, variant), range(50), workers=2, progress=False)
-        assert summarize(results).success_rate == pytest.approx(expected), variant
+        assert summarize(results).success_rate == pytest.approx(expected), f"{variant}: {SIMULATOR_NOTE}"

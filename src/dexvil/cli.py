@@ -7,10 +7,11 @@ Heavy modules (MuJoCo, torch) are imported inside the commands, so that
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from dexvil.errors import DexvilError
@@ -25,23 +26,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     args.argv = argv
-    if args.gl:
-        os.environ["MUJOCO_GL"] = args.gl
-    if args.executor:
-        os.environ[EXECUTOR_VARIABLE] = args.executor
-    if args.ray_address:
-        os.environ["RAY_ADDRESS"] = args.ray_address
     if not hasattr(args, "handler"):
         parser.print_help()
         return 2
+    settings = {"MUJOCO_GL": args.gl, EXECUTOR_VARIABLE: args.executor, "RAY_ADDRESS": args.ray_address}
     try:
-        return args.handler(args) or 0
+        with _environment({key: value for key, value in settings.items() if value}):
+            return args.handler(args) or 0
     except KeyboardInterrupt as interrupt:
         print(f"dexvil: {interrupt or 'interrupted.'}", file=sys.stderr)
         return 130
     except (DexvilError, ValueError, OSError) as error:
         print(f"dexvil: error: {error}", file=sys.stderr)
         return 2
+
+
+@contextlib.contextmanager
+def _environment(values: dict[str, str]) -> Iterator[None]:
+    """Set environment variables for one command (its worker processes inherit them), then restore the caller's."""
+    saved = {key: os.environ.get(key) for key in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
 
 
 # ------------------------------------------------------------------- commands

@@ -5,9 +5,11 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections.abc import Sequence
+import pickle
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -77,6 +79,68 @@ def evaluate_policy(
     results = run_episodes(env_config, policy, range(seed, seed + episodes), workers=workers, progress=progress,
                            description="eval")
     return summarize(results), results
+
+
+class _Onboard:
+    """Any policy as dexvil's rollouts call it: a callable or an object with `act` (and maybe `reset`),
+    shown the env's observation only (the expert's compact state is left out unless `see_state`)."""
+
+    def __init__(self, policy: Callable[[dict], np.ndarray] | Any, see_state: bool) -> None:
+        if not (callable(policy) or callable(getattr(policy, "act", None))):
+            raise TypeError(f"Expected a callable (observation dict → action) or an object with act(), "
+                            f"got {type(policy).__name__}.")
+        self.policy, self.see_state = policy, see_state
+
+    def reset(self) -> None:
+        reset = getattr(self.policy, "reset", None)
+        if callable(reset):
+            reset()
+
+    def act(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
+        seen = dict(obs) if self.see_state else {key: value for key, value in obs.items() if key != "state"}
+        act = getattr(self.policy, "act", None)
+        return np.asarray(act(seen) if callable(act) else self.policy(seen), np.float32)
+
+
+def evaluate(
+    policy: Callable[[dict], np.ndarray] | Any,
+    task: str,
+    *,
+    episodes: int = 100,
+    seed: int = 10000,
+    workers: int = 1,
+    camera: str | None = "vil_camera",
+    size: int = 128,
+    frames: int = 3,
+    touch: str = "binary",
+    proprio: bool = True,
+    quality: str = "fast",
+    see_state: bool = False,
+    video: Path | None = None,
+    video_episodes: int = 3,
+    progress: bool = True,
+) -> tuple[EvalSummary, list[EpisodeResult]]:
+    """Evaluate any policy on `task`'s held-out seeds seed … seed+episodes-1, by the task's success rule.
+
+    `policy` is a callable (observation dict → action) or an object with `act(obs)` and optionally
+    `reset()`; it sees the env's observation (`rgb`, `proprio`, `touch`, as `make_env` makes it), not the
+    expert's state unless `see_state`. With `workers` > 1 it is sent to worker processes, so it must
+    pickle (a module-level function or class). `video` also writes the first `video_episodes` episodes
+    as MP4 (or GIF). Returns the summary (success rate, Wilson 95% interval) and the per-episode results.
+    """
+    onboard = _Onboard(policy, see_state)
+    if workers > 1:
+        try:
+            pickle.dumps(onboard)
+        except (pickle.PicklingError, AttributeError, TypeError) as error:
+            raise ValueError(f"The policy cannot be sent to worker processes ({error}): define it at module level "
+                             "(not a lambda or a local function), or evaluate with workers=1.") from None
+    env = EnvConfig(task=task, camera=camera, size=size, frames=frames, touch=touch, proprio=proprio,
+                    quality=quality)
+    summary, results = evaluate_policy(env, onboard, episodes, seed=seed, workers=workers, progress=progress)
+    if video is not None:
+        record_video(env, onboard, range(seed, seed + min(video_episodes, episodes)), Path(video))
+    return summary, results
 
 
 def evaluate_run(run: Path, episodes: int, *, seed: int = 10000, workers: int = 1, progress: bool = True,

@@ -122,10 +122,11 @@ def _plot_curves(runs: list[dict], out: Path, title: str) -> Path:
                               capsize=3, markersize=5)
     axes[0].set_xlabel("trajectories")
     axes[1].set_xlabel("wall time (s)")
-    axes[0].set_ylabel("held-out success (95% interval over seeds and episodes)")
+    axes[0].set_ylabel("held-out success")
     axes[0].set_ylim(-0.02, 1.05)
     axes[0].legend(loc="best", fontsize=8)
-    figure.suptitle(title)
+    figure.suptitle(f"{title}: mean over seeds, 95% interval over seeds and episodes (◆ final held-out)",
+                    fontsize=10)
     figure.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(out)
