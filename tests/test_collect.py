@@ -336,3 +336,25 @@ def test_bad_sampler_settings_are_refused(door_dataset):
     with pytest.raises(ValueError, match="window must be at least 1 step, got --window 0"):
         sample_order(data, "windows", 0, generator)
     assert sorted(sample_order(data, "iid", 500, generator).tolist()) == list(range(len(data)))
+
+
+def test_dataset_info_json(door_dataset, capsys):
+    assert main(["dataset", "info", str(door_dataset), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert (info["task"], info["cameras"], info["size"], info["episodes"], info["frames"]) == (
+        "door", ["vil_camera", "fixed"], SIZE, 3, 600)
+    assert info["source_success_rate"] == 1.0 and info["broken"] == {} and info["raw_bytes_per_frame"] == 3072
+    assert set(info["bytes_per_frame"]) == {"vil_camera", "fixed"}
+
+
+@pytest.mark.parametrize("compression", ["lzf", "none"])
+def test_other_frame_compressions_store_the_same_frames(compression, door_dataset, tmp_path, capsys):
+    out = tmp_path / f"{compression}.hdf5"
+    assert main(["collect", "--task", "door", "--episodes", "1", "--size", str(SIZE), "--camera", "vil_camera",
+                 "--compression", compression, "--workers", "1", "--out", str(out)]) == 0
+    with h5py.File(out) as file, h5py.File(door_dataset) as reference:
+        image = file["data/demo_0/obs/vil_camera_image"]
+        assert image.compression == (None if compression == "none" else "lzf")
+        np.testing.assert_array_equal(image[()], reference["data/demo_0/obs/vil_camera_image"][()])
+    raw = inspect_dataset(out).bytes_per_frame["vil_camera"]
+    assert (raw >= 3072) if compression == "none" else (raw < 3072)
