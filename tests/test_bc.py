@@ -108,3 +108,13 @@ def test_resume_of_a_run_interrupted_before_its_first_checkpoint_starts_it(train
     result = train_bc(dataset=door_dataset, out=run, config=TrainConfig(epochs=1, batch_size=64), resume=True,
                       progress=False)
     assert result.epochs == 1 and (run / "checkpoint" / "model.safetensors").is_file()
+
+
+def test_a_corrupt_checkpoint_is_one_sentence(trained_run, tmp_path, capsys):
+    run = tmp_path / "corrupt"
+    shutil.copytree(trained_run, run)
+    (run / "checkpoint" / "model.safetensors").write_bytes(b"not a safetensors file")
+    assert main(["eval", str(run), "--episodes", "1", "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "model.safetensors is not a readable safetensors file" in err
+    assert "retrain the run, or restore the file" in err

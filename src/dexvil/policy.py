@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
@@ -107,8 +108,13 @@ def load_model(run: Path, device: str | torch.device = "cpu") -> tuple[RunConfig
     model = VisuomotorPolicy(config.model)
     path = checkpoint_dir(run) / "model.safetensors"
     try:
-        model.load_state_dict(load_file(str(path)))
-    except (RuntimeError, OSError) as error:
+        weights = load_file(str(path))
+    except (SafetensorError, OSError) as error:
+        raise CheckpointError(f"{path} is not a readable safetensors file ({error}): the checkpoint is corrupt; "
+                              "retrain the run, or restore the file.") from None
+    try:
+        model.load_state_dict(weights)
+    except RuntimeError as error:
         raise CheckpointError(f"{path} does not fit the run's config.json ({error}).") from None
     return config, model.to(device)
 
