@@ -109,22 +109,18 @@ def evaluate(
     episodes: int = 100,
     seed: int = 10000,
     workers: int = 1,
-    camera: str | None = "vil_camera",
-    size: int = 128,
-    frames: int = 3,
-    touch: str = "binary",
-    proprio: bool = True,
-    quality: str = "fast",
     see_state: bool = False,
     video: Path | None = None,
     video_episodes: int = 3,
     progress: bool = True,
+    **env_options: Any,
 ) -> tuple[EvalSummary, list[EpisodeResult]]:
     """Evaluate any policy on `task`'s held-out seeds seed … seed+episodes-1, by the task's success rule.
 
     `policy` is a callable (observation dict → action) or an object with `act(obs)` and optionally
-    `reset()`; it sees the env's observation (`rgb`, `proprio`, `touch`, as `make_env` makes it), not the
-    expert's state unless `see_state`. With `workers` > 1 it is sent to worker processes, so it must
+    `reset()`; it sees the env's observation (`rgb`, `proprio`, `touch`, as `make_env(task, **env_options)`
+    makes it: camera, size, frames, touch, proprio, quality, horizon), not the expert's state unless
+    `see_state`. With `workers` > 1 it is sent to worker processes, so it must
     pickle (a module-level function or class). `video` also writes the first `video_episodes` episodes
     as MP4 (or GIF). Returns the summary (success rate, Wilson 95% interval) and the per-episode results.
     """
@@ -135,8 +131,7 @@ def evaluate(
         except (pickle.PicklingError, AttributeError, TypeError) as error:
             raise ValueError(f"The policy cannot be sent to worker processes ({error}): define it at module level "
                              "(not a lambda or a local function), or evaluate with workers=1.") from None
-    env = EnvConfig(task=task, camera=camera, size=size, frames=frames, touch=touch, proprio=proprio,
-                    quality=quality)
+    env = EnvConfig(task=task, **env_options)
     summary, results = evaluate_policy(env, onboard, episodes, seed=seed, workers=workers, progress=progress)
     if video is not None:
         record_video(env, onboard, range(seed, seed + min(video_episodes, episodes)), Path(video))
