@@ -118,3 +118,20 @@ def test_a_corrupt_checkpoint_is_one_sentence(trained_run, tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "model.safetensors is not a readable safetensors file" in err
     assert "retrain the run, or restore the file" in err
+
+
+def test_shift_augmentation_trains_but_validation_sees_unshifted_frames(tmp_path):
+    from dexvil.data.dataset import DemoDataset
+
+    data = tmp_path / "door10.hdf5"
+    collect(CollectConfig(task="door", episodes=10, out=data, size=32, workers=2), progress=False)
+    run = tmp_path / "shifted"
+    result = train_bc(dataset=data, out=run, config=TrainConfig(epochs=1, batch_size=64, augment="shift"),
+                      progress=False)
+    _, model = load_model(run)
+    valid = DemoDataset(data, split="valid")
+    batch = valid.batch(torch.arange(len(valid)))
+    with torch.no_grad():
+        expected = model.eval().loss(model(batch["rgb"], batch["proprio"], batch["touch"]), batch["action"]).item()
+    assert result.valid_loss == pytest.approx(expected, rel=1e-4), "validation frames are not shifted"
+    assert read_run_config(run).train["augment"] == "shift"
