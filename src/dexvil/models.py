@@ -200,4 +200,3 @@ class VisuomotorPolicy(nn.Module):
         log_std = self.log_std.clamp(-5.0, 2.0)
         z = (target - mean.float()) * torch.exp(-log_std)
         return (0.5 * z.pow(2) + log_std).sum(dim=1).mean()
-

@@ -176,17 +176,18 @@ class DemoDataset(torch.utils.data.Dataset):
 
     def batch(self, indices: torch.Tensor) -> dict[str, torch.Tensor]:
         """A batch gathered where the data lives: `rgb` (B, frames, H, W, 3) uint8 and (B, ·) float32s."""
-        batch = self.frame_batch(indices)
-        batch["rgb"] = batch.pop("frames")[batch.pop("stacks")]
-        del batch["frame_episodes"]
-        return batch
+        indices = indices.to(self.device)
+        return {**self._per_sample(indices), "rgb": self._tensors["rgb"][self._stack[indices]]}
 
     def frame_batch(self, indices: torch.Tensor) -> dict[str, torch.Tensor]:
         """A batch whose stacks share frames: `frames` (N, H, W, 3), the distinct frames of its stacks,
         `stacks` (B, frames) long rows into them, `frame_episodes` (N,) each frame's episode, and the
         (B, ·) float32s of `batch`. `frames[stacks]` is `batch(indices)["rgb"]`."""
         indices = indices.to(self.device)
-        batch = {key: value[indices] for key, value in self._tensors.items() if key != "rgb"}
         rows, stacks = torch.unique(self._stack[indices], return_inverse=True)
-        batch |= {"frames": self._tensors["rgb"][rows], "stacks": stacks, "frame_episodes": self._episode[rows]}
-        return batch
+        return {**self._per_sample(indices), "frames": self._tensors["rgb"][rows], "stacks": stacks,
+                "frame_episodes": self._episode[rows]}
+
+    def _per_sample(self, indices: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The (B, ·) float32s of a batch: proprio, touch (unless off) and action."""
+        return {key: value[indices] for key, value in self._tensors.items() if key != "rgb"}
