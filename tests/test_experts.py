@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from dexvil.evaluate import summarize
-from dexvil.experts import pickle_reader
 from dexvil.experts import (
     MANIFEST,
     ChecksumError,
@@ -19,6 +18,7 @@ from dexvil.experts import (
     fetch_expert,
     import_expert,
     load_expert,
+    pickle_reader,
     read_mjrl_policy,
 )
 from dexvil.rollout import EnvConfig, run_episodes
@@ -228,7 +228,8 @@ def test_mirror_downloads_each_published_file_once_and_checks_it(tmp_path, exper
     published.mkdir()
     shutil.copytree(experts_dir, published, dirs_exist_ok=True)
     (published / MANIFEST[0].relpath).write_bytes(b"tampered")
-    with pytest.raises(ChecksumError, match="changed or was tampered with; nothing was written"):
+    with pytest.raises(ChecksumError, match=f"{re.escape(MANIFEST[0].relpath)} from .* has sha256 [0-9a-f]{{64}}, expected "
+                       f"{MANIFEST[0].sha256}: the file is corrupt or was tampered with; nothing was written"):
         mirror_experts(tmp_path / "mirror")
     assert not (mirror / MANIFEST[0].relpath).exists()
 

@@ -56,13 +56,7 @@ def fetch_expert(
     if not force and _is_cached(target, entry.sha256):
         return target
     origin = source_location(entry, source)
-    data = _read_source(origin)
-    if sha256_bytes(data) != entry.sha256:
-        raise ChecksumError(
-            f"{entry.relpath} from {origin} has sha256 {sha256_bytes(data)}, expected {entry.sha256}: "
-            "the file is corrupt or was tampered with; nothing was cached. Check the source."
-        )
-    _convert(data, task, variant, origin, target)
+    _convert(_read_verified(entry, origin), task, variant, origin, target)
     return target
 
 
@@ -76,10 +70,7 @@ def mirror_experts(folder: Path) -> Path:
         target = folder / entry.relpath
         if target.is_file() and sha256_bytes(target.read_bytes()) == entry.sha256:
             continue
-        data = _read_source(entry.url)
-        if sha256_bytes(data) != entry.sha256:
-            raise ChecksumError(f"{entry.url} has sha256 {sha256_bytes(data)}, expected {entry.sha256}: "
-                                "the published file changed or was tampered with; nothing was written.")
+        data = _read_verified(entry, entry.url)
         target.parent.mkdir(parents=True, exist_ok=True)
         partial = target.with_suffix(".partial")
         partial.write_bytes(data)
@@ -143,6 +134,17 @@ def source_location(entry: ExpertFile, source: str | None = None) -> str:
 
 def _task_entries(task: str) -> list[ExpertFile]:
     return [entry for entry in MANIFEST if entry.task == task]
+
+
+def _read_verified(entry: ExpertFile, origin: str) -> bytes:
+    """`entry`'s bytes from `origin`, refused unless their sha256 is the manifest's (nothing is written then)."""
+    data = _read_source(origin)
+    if sha256_bytes(data) != entry.sha256:
+        raise ChecksumError(
+            f"{entry.relpath} from {origin} has sha256 {sha256_bytes(data)}, expected {entry.sha256}: "
+            "the file is corrupt or was tampered with; nothing was written. Check the source."
+        )
+    return data
 
 
 def _read_source(location: str) -> bytes:
