@@ -25,8 +25,7 @@ mkdir -p "$OUT" "$DOCS"
 copy_results "$DOCS" "$OUT"
 sweep() { "$DEXVIL" reproduce "$@" --budget cpu-long --out "$OUT"; copy_results "$OUT" "$DOCS"; }
 sweep fig4 --tasks pen --seeds 3
-sweep fig5 --tasks pen --seeds 3        # its touch runs are fig4's DAgger runs: run it in the same OUT
 sweep fig4 --tasks door hammer --seeds 3
 sweep fig4 --tasks relocate --seeds 3
-sweep fig5 --tasks relocate --seeds 3
+sweep fig5 --tasks pen relocate --seeds 3  # its touch runs are fig4's DAgger runs: run it in the same OUT
 sweep table1 --seeds 1
