@@ -2,12 +2,14 @@
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
 import threading
 import time
 
+import gymnasium
 import h5py
 import numpy as np
 import pytest
@@ -16,18 +18,21 @@ import torch
 from dexvil.cli import main
 from dexvil.collect import CollectConfig, collect
 from dexvil.data.dataset import DemoDataset, frame_stack_indices, sample_order, window_order
-from dexvil.data.hdf5 import DatasetError, open_hdf5
+from dexvil.data.hdf5 import ROBOMIMIC_KEYS, DatasetError, open_hdf5, read_env_args
 from dexvil.data.inspect import inspect_dataset
 from dexvil.rerender import rerender
 
 SIZE = 32
 
 
+DOOR_ENV_ARGS = {"task": "door", "cameras": ["vil_camera", "fixed"], "size": SIZE, "quality": "fast", "horizon": 200,
+                 "touch": "raw"}
+
+
 def test_round_trip_layout(door_dataset):
     with h5py.File(door_dataset) as file:
-        env_args = json.loads(file["data"].attrs["env_args"])
-        assert env_args == {"task": "door", "cameras": ["vil_camera", "fixed"], "size": SIZE, "quality": "fast",
-                            "horizon": 200, "touch": "raw"}
+        assert read_env_args(file) == DOOR_ENV_ARGS
+        assert file["data"].attrs["format_version"] == 2
         assert sorted(file["data"]) == ["demo_0", "demo_1", "demo_2"]
         for i in range(3):
             demo = file[f"data/demo_{i}"]
@@ -80,6 +85,7 @@ def test_rerender_with_own_camera_and_size_reproduces_frames(door_dataset, tmp_p
 
 
 def test_mismatched_file_is_refused(door_dataset, tmp_path):
+    door_dataset = shutil.copy(door_dataset, tmp_path / "door.hdf5")  # the session's dataset stays read-only
     with pytest.raises(DatasetError, match=r"size: file has 32, asked 64"):
         collect(CollectConfig(task="door", episodes=4, out=door_dataset, cameras=("vil_camera", "fixed"), size=64),
                 progress=False)
@@ -358,3 +364,53 @@ def test_other_frame_compressions_store_the_same_frames(compression, door_datase
         np.testing.assert_array_equal(image[()], reference["data/demo_0/obs/vil_camera_image"][()])
     raw = inspect_dataset(out).bytes_per_frame["vil_camera"]
     assert (raw >= 3072) if compression == "none" else (raw < 3072)
+
+
+def test_every_field_robomimic_reads(door_dataset):
+    """robomimic's file_utils/env_utils/dataset read these (robomimic 0.3 and its v0.5 source)."""
+    with h5py.File(door_dataset) as file:
+        data = file["data"]
+        env_meta = json.loads(data.attrs["env_args"])
+        assert env_meta["env_name"] == "dexvil/Door-v0" and env_meta["type"] == 2  # robomimic's EnvType.GYM_TYPE
+        assert "env_lang" not in env_meta["env_kwargs"]
+        demos = list(data.keys())
+        assert demos[0] == "demo_0", "robomimic takes its shapes from the first key under /data"
+        assert int(data.attrs["total"]) == sum(int(data[name].attrs["num_samples"]) for name in demos) == 600
+        for split in ("train", "valid"):
+            assert all(name.decode() in data for name in file[f"mask/{split}"][()])
+        for name in demos:
+            demo = data[name]
+            steps = int(demo.attrs["num_samples"])
+            assert demo["actions"].ndim == 2 and len(demo["actions"]) == steps
+            assert len(demo["rewards"]) == len(demo["dones"]) == steps
+            for key in ("vil_camera_image", "fixed_image", "proprio", "touch"):
+                assert len(demo[f"obs/{key}"]) == steps
+        first = {key: data[f"demo_0/obs/{key}"][0] for key in ("vil_camera_image", "proprio", "touch")}
+        seed = int(data["demo_0"].attrs["seed"])
+    # env_name + env_kwargs make the env that recorded the first camera's frames.
+    env = gymnasium.make(env_meta["env_name"], **env_meta["env_kwargs"])
+    try:
+        obs, _ = env.reset(seed=seed)
+    finally:
+        env.close()
+    assert np.array_equal(obs["rgb"][-1], first["vil_camera_image"])
+    assert np.allclose(obs["proprio"], first["proprio"]) and np.array_equal(obs["touch"], first["touch"])
+
+
+def test_format_version_1_files_read_and_resume_as_version_2(door_dataset, tmp_path):
+    path = shutil.copy(door_dataset, tmp_path / "door.hdf5")
+    with h5py.File(path, "a") as file:  # what dexvil wrote before robomimic's keys
+        data = file["data"]
+        stored = json.loads(data.attrs["env_args"])
+        data.attrs["env_args"] = json.dumps({k: v for k, v in stored.items() if k not in ROBOMIMIC_KEYS})
+        data.attrs["format_version"] = 1
+        del data.attrs["total"]
+    with h5py.File(path) as file:
+        assert read_env_args(file) == DOOR_ENV_ARGS
+    assert len(DemoDataset(path, frames=3, split="all")) == 600
+    collect(CollectConfig(task="door", episodes=4, out=path, cameras=("vil_camera", "fixed"), size=SIZE),
+            progress=False)
+    with h5py.File(path) as file:
+        data = file["data"]
+        assert data.attrs["format_version"] == 2 and json.loads(data.attrs["env_args"]) == stored
+        assert int(data.attrs["total"]) == 800

@@ -1,7 +1,7 @@
 """The HDF5 dataset layout (robomimic-compatible), written safely and read with clear errors.
 
 ```
-/data                      attrs: env_args (JSON), format_version, rejected (JSON list of episode indices)
+/data                      attrs: env_args (JSON), format_version, total (samples), rejected (JSON episode list)
 /data/demo_<i>/actions, executed_actions, states, rewards, dones, success
 /data/demo_<i>/obs/<camera>_image, obs/proprio, obs/touch, obs/state
 /data/demo_<i>             attrs: seed, source, action_noise, beta, episode_success, goal_achieved_steps,
@@ -9,6 +9,12 @@
 /mask/train, /mask/valid   demo names (episode i is validation when i % 10 == 9)
 /stats/<key>_mean, _std    normalisation statistics over the train demos
 ```
+
+env_args holds dexvil's keys (task, cameras, size, quality, horizon, touch) and,
+from format version 2, the keys robomimic reads (`env_name`: the gymnasium id,
+`type`: robomimic's gym env type, `env_kwargs`: `gymnasium.make`'s arguments for
+the env that recorded the frames); `read_env_args` returns dexvil's keys of
+either version.
 """
 
 from __future__ import annotations
@@ -26,8 +32,13 @@ import numpy as np
 
 from dexvil.data.episode import Episode
 from dexvil.errors import DexvilError
+from dexvil.registration import env_id
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""1: dexvil's env_args only; 2: robomimic's env_args keys and /data attrs total added."""
+ROBOMIMIC_GYM_TYPE = 2
+"""robomimic's `EnvType.GYM_TYPE` (robomimic/envs/env_base.py): a gymnasium-style env made by id."""
+ROBOMIMIC_KEYS = ("env_name", "type", "env_kwargs")
 VALID_EVERY = 10
 COMPRESSIONS = ("gzip", "lzf", "none")
 # Frames: gzip at level 1 (benchmarks/bench_collect.py): within a few % of lzf in speed × size,
@@ -78,9 +89,18 @@ def open_hdf5(path: Path, mode: str = "r") -> h5py.File:
 
 
 def read_env_args(file: h5py.File) -> dict[str, Any]:
+    """dexvil's env_args of a dataset of any format version (robomimic's keys left out)."""
     if "data" not in file or "env_args" not in file["data"].attrs:
         raise DatasetError(f"{file.filename} is not a dexvil dataset: it has no /data env_args.")
-    return json.loads(file["data"].attrs["env_args"])
+    stored = json.loads(file["data"].attrs["env_args"])
+    return {key: value for key, value in stored.items() if key not in ROBOMIMIC_KEYS}
+
+
+def robomimic_env_args(env_args: dict[str, Any]) -> dict[str, Any]:
+    """env_args as written: dexvil's keys plus robomimic's, for the env that recorded the first camera."""
+    env_kwargs = {"camera": env_args["cameras"][0], "size": env_args["size"], "frames": 1,
+                  "touch": env_args["touch"], "quality": env_args["quality"]}
+    return {**env_args, "env_name": env_id(env_args["task"]), "type": ROBOMIMIC_GYM_TYPE, "env_kwargs": env_kwargs}
 
 
 def completed_demos(file: h5py.File) -> list[str]:
@@ -173,13 +193,17 @@ class DemoWriter:
 
     def _prepare(self) -> None:
         data = self._file.require_group("data")
-        self.ensure_attr("env_args", self.env_args)
-        data.attrs.setdefault("format_version", FORMAT_VERSION)
+        if "env_args" in data.attrs:
+            self._check_same(read_env_args(self._file), self.env_args)
+        # A version 1 file being resumed is brought to version 2 (its metadata only).
+        data.attrs["env_args"] = json.dumps(robomimic_env_args(self.env_args))
+        data.attrs["format_version"] = FORMAT_VERSION
         for name in unfinished_demos(self._file):
             del data[name]  # an episode interrupted mid-write: it is recorded again
         # Kept in memory from here on, so writing episode n does not rescan the n before it.
         self._finished = completed_demos(self._file)
         self._rejected = set(rejected_episodes(self._file))
+        data.attrs["total"] = sum(int(data[name].attrs["num_samples"]) for name in self._finished)
         self._sync()
 
     def ensure_attr(self, name: str, value: dict[str, Any]) -> None:
@@ -188,7 +212,9 @@ class DemoWriter:
         if name not in data.attrs:
             data.attrs[name] = json.dumps(value)
             return
-        existing = json.loads(data.attrs[name])
+        self._check_same(json.loads(data.attrs[name]), value)
+
+    def _check_same(self, existing: dict[str, Any], value: dict[str, Any]) -> None:
         if existing != value:
             keys = sorted(k for k in existing.keys() | value.keys() if existing.get(k) != value.get(k))
             details = "; ".join(f"{k}: file has {existing.get(k)!r}, asked {value.get(k)!r}" for k in keys)
@@ -225,6 +251,8 @@ class DemoWriter:
             self._write(index, episode)
             finished = sorted([*self._finished, demo_name(index)], key=demo_index)
             self._update_masks(finished)
+            data = self._file["data"]
+            data.attrs["total"] = int(data.attrs["total"]) + episode.num_samples
             self._sync()
             self._finished = finished
         except OSError as error:
