@@ -20,7 +20,7 @@ for _inherited in ("MUJOCO_GL", "DEXVIL_EXECUTOR", "RAY_ADDRESS", "WORLD_SIZE", 
 if "DEXVIL_EXPERTS_URL" not in os.environ and (WORKSPACE_MIRROR / "hand_dapg").is_dir():
     os.environ["DEXVIL_EXPERTS_URL"] = str(WORKSPACE_MIRROR)
 
-import dexvil  # noqa: E402  (chooses MUJOCO_GL before any test module imports mujoco)
+import dexvil
 
 assert dexvil.__version__
 

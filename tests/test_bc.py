@@ -6,6 +6,7 @@ import shutil
 import h5py
 import pytest
 import torch
+from tensorboard_events import tensorboard_scalars
 
 from dexvil.algos.bc import PolicyOptions, TrainConfig, TrainingDiverged, train_bc
 from dexvil.cli import main
@@ -47,6 +48,19 @@ def test_resume_continues_the_same_run(trained_run, door_dataset, tmp_path):
                       progress=False)
     assert (result.epochs, result.steps) == (3, 30)
     assert [json.loads(line)["epoch"] for line in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2, 3]
+    assert [step for step, _ in tensorboard_scalars(run, "epoch")] == [640, 1280, 1920], "the resumed run's too"
+
+
+def test_tensorboard_holds_every_number_of_metrics_jsonl(trained_run):
+    lines = [json.loads(line) for line in (trained_run / "metrics.jsonl").read_text().splitlines()]
+    for tag in ("train_loss", "train_seconds", "step", "epoch"):  # (this dataset has no validation split)
+        steps, values = zip(*tensorboard_scalars(trained_run, tag))
+        assert list(steps) == [m["samples"] for m in lines], tag
+        assert list(values) == pytest.approx([m[tag] for m in lines], rel=1e-6), tag  # float32 in the events
+    final = lines[-1]
+    assert tensorboard_scalars(trained_run, "success_rate") == [(final["samples"], pytest.approx(final["success_rate"]))]
+    assert [value for _, value in tensorboard_scalars(trained_run, "success_ci95_low")] == pytest.approx(
+        [final["success_ci95"][0]])
 
 
 def test_mismatched_dataset_is_refused(trained_run, tmp_path):

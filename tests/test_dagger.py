@@ -5,6 +5,7 @@ import json
 import h5py
 import numpy as np
 import pytest
+from tensorboard_events import tensorboard_scalars
 
 from dexvil.algos.bc import TrainConfig, train_bc
 from dexvil.algos.dagger import BetaSchedule, DaggerConfig, run_dagger
@@ -52,6 +53,10 @@ def test_rounds_aggregate_mixture_data_labelled_by_the_expert(dagger_run):
         assert np.array_equal(demos[0]["actions"][()], demos[0]["executed_actions"][()])
     lines = (out / "dagger.jsonl").read_text().splitlines()
     assert [json.loads(line)["round"] for line in lines] == [0, 1, 2]
+    rounds = tensorboard_scalars(out, "dagger/success_rate")
+    assert rounds == [(r["trajectories"], pytest.approx(r["success_rate"])) for r in history]
+    # One BC epoch per round, each logged at its samples (batch 64 × gradient steps so far).
+    assert [step for step, _ in tensorboard_scalars(out, "epoch")] == [64 * r["steps"] for r in history]
     assert main(["plot", str(out)]) == 0
     assert (out / "dagger_curve.png").stat().st_size > 1000 and (out / "learning_curve.png").is_file()
 

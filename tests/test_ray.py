@@ -7,9 +7,9 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-from dexvil.experts import load_expert  # noqa: E402
-from dexvil.rollout import EnvConfig, run_episodes  # noqa: E402
-from dexvil.workers import WorkerError, run_jobs  # noqa: E402
+from dexvil.experts import load_expert
+from dexvil.rollout import EnvConfig, run_episodes
+from dexvil.workers import WorkerError, run_jobs
 
 ENV = EnvConfig(task="door", camera=None).make
 
@@ -45,7 +45,7 @@ def test_rollouts_on_ray_equal_the_local_pool(monkeypatch):
     local = run_episodes(env, expert, seeds, workers=2, progress=False)
     monkeypatch.setenv("DEXVIL_EXECUTOR", "ray")
     on_ray = run_episodes(env, expert, seeds, workers=2, progress=False)
-    strip = lambda results: [(r.seed, r.success, r.goal_achieved_steps, r.episode_return) for r in results]  # noqa: E731
+    strip = lambda results: [(r.seed, r.success, r.goal_achieved_steps, r.episode_return) for r in results]
     assert strip(on_ray) == strip(local) and all(r.success for r in on_ray)
 
 

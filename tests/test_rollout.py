@@ -13,7 +13,7 @@ def test_workers_do_not_change_results():
     serial = run_episodes(config, expert, [4, 2, 9], workers=1, progress=False)
     parallel = run_episodes(config, expert, [4, 2, 9], workers=2, progress=False)
     assert [r.seed for r in parallel] == [4, 2, 9]
-    strip = lambda results: [(r.seed, r.success, r.goal_achieved_steps, r.episode_return, r.length) for r in results]  # noqa: E731
+    strip = lambda results: [(r.seed, r.success, r.goal_achieved_steps, r.episode_return, r.length) for r in results]
     assert strip(serial) == strip(parallel)
     assert all(r.success for r in serial)
 

@@ -341,15 +341,16 @@ def _eval(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
+    from dexvil.metrics import DAGGER_ROUNDS, METRICS
     from dexvil.plots import plot_dagger_curve, plot_learning_curve, plot_reproduction
 
     run = Path(args.run)
-    if not (run / "metrics.jsonl").is_file() and run.is_dir():
+    if not (run / METRICS).is_file() and run.is_dir():
         for path in plot_reproduction(run):
             print(path)
         return 0
     print(plot_learning_curve(run, Path(args.out) if args.out else None))
-    if (run / "dagger.jsonl").is_file():
+    if (run / DAGGER_ROUNDS).is_file():
         print(plot_dagger_curve(run))
     return 0
 

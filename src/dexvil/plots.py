@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import matplotlib
@@ -10,18 +9,20 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from dexvil.metrics import DAGGER_ROUNDS, METRICS, read_metrics
 
-def read_metrics(run: Path) -> list[dict]:
-    path = Path(run) / "metrics.jsonl"
+
+def _records(run: Path, name: str, hint: str) -> list[dict]:
+    path = Path(run) / name
     if not path.is_file():
-        raise FileNotFoundError(f"{run} has no metrics.jsonl: train a run first.")
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+        raise FileNotFoundError(f"{run} has no {name}: {hint}.")
+    return read_metrics(path)
 
 
 def plot_learning_curve(run: Path, out: Path | None = None) -> Path:
     """Losses and held-out success against training samples; PNG beside the run by default."""
     run = Path(run)
-    metrics = read_metrics(run)
+    metrics = _records(run, METRICS, "train a run first")
     out = Path(out) if out else run / "learning_curve.png"
     samples = [m["samples"] for m in metrics]
     figure, loss_axis = plt.subplots(figsize=(6.4, 4.0), dpi=120)
@@ -51,10 +52,7 @@ def plot_learning_curve(run: Path, out: Path | None = None) -> Path:
 def plot_dagger_curve(run: Path, out: Path | None = None) -> Path:
     """DAgger's student success per round against trajectories, wall time and gradient steps."""
     run = Path(run)
-    path = run / "dagger.jsonl"
-    if not path.is_file():
-        raise FileNotFoundError(f"{run} has no dagger.jsonl: it is not a DAgger run.")
-    rounds = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    rounds = _records(run, DAGGER_ROUNDS, "it is not a DAgger run")
     out = Path(out) if out else run / "dagger_curve.png"
     figure, axes = plt.subplots(1, 3, figsize=(12, 3.6), dpi=110, sharey=True)
     success = [r["success_rate"] for r in rounds]

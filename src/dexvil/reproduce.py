@@ -33,6 +33,7 @@ from dexvil.experiments import (
     RunSpec,
     plan,
 )
+from dexvil.metrics import METRICS, read_metrics
 from dexvil.plots import contact_sheet
 
 
@@ -159,7 +160,7 @@ def _visual_rl(spec: RunSpec, budget: Budget, folder: Path, progress: bool) -> l
                       eval_workers=budget.workers, seed=spec.seed)
     train_visual_rl(task=spec.task, out=folder, size=budget.size_for(spec.task), config=config,
                     resume=(folder / "config.json").exists(), progress=progress)
-    lines = [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines() if line.strip()]
+    lines = read_metrics(folder / METRICS)
     return [{"trajectories": m["trajectories"], "wall_seconds": m["wall_seconds"], "steps": m["step"],
              "success_rate": m["success_rate"], "eval_episodes": budget.eval_episodes}
             for m in lines if m.get("success_rate") is not None]

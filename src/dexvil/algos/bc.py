@@ -13,7 +13,6 @@ seeds in parallel workers. `resume=True` continues from the checkpoint.
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import time
 from collections.abc import Callable
@@ -31,6 +30,7 @@ from dexvil.distributed import join_group
 from dexvil.errors import DexvilError
 from dexvil.evaluate import EvalSummary, summarize
 from dexvil.memory import keep_freed_memory
+from dexvil.metrics import METRICS, MetricsLog, clear_metrics, last_record
 from dexvil.models import ModelConfig, VisuomotorPolicy
 from dexvil.policy import (
     CheckpointError,
@@ -161,7 +161,7 @@ def train_bc(
     run_config = _run_config(out, env_args, options, config, resume) if group.is_main else None
     if group.is_main and not resume:
         write_run_config(out, run_config)
-        (out / "metrics.jsonl").unlink(missing_ok=True)
+        clear_metrics(out)
     group.barrier()  # the other ranks read the run config rank 0 checked and wrote
     if run_config is None:
         run_config = replace(read_run_config(out), train=asdict(config))
@@ -191,6 +191,7 @@ def train_bc(
 
     epoch, step, train_seconds = trainer["epoch"], trainer["step"], trainer["train_seconds"]
     last: dict = {}
+    log = MetricsLog(out) if group.is_main else None
     try:
         while epoch < config.epochs and not (config.max_minutes and train_seconds >= 60 * config.max_minutes):
             start = time.perf_counter()
@@ -240,8 +241,7 @@ def train_bc(
                          "eval_episodes": summary.episodes, "eval_seconds": time.perf_counter() - eval_start}
             save_checkpoint(out, model, optimizer, {"epoch": epoch, "step": step, "train_seconds": train_seconds,
                                                     "rng": torch.get_rng_state()})
-            with (out / "metrics.jsonl").open("a") as metrics:
-                metrics.write(json.dumps(last) + "\n")
+            log.append(last)
             if on_epoch is not None:
                 on_epoch(last)
             if show:
@@ -251,8 +251,11 @@ def train_bc(
         raise KeyboardInterrupt(
             f"interrupted: the last checkpoint (epoch {epoch}) is in {out}; rerun with --resume to continue."
         ) from None
+    finally:
+        if log is not None:
+            log.close()
     if not last:
-        last = last_metrics(out)
+        last = last_record(out / METRICS)
     return TrainResult(run=out, epochs=epoch, steps=step, train_loss=last.get("train_loss", math.nan),
                        valid_loss=last.get("valid_loss"), success_rate=last.get("success_rate"),
                        success_ci95=last.get("success_ci95"), eval_episodes=last.get("eval_episodes", 0),
@@ -328,13 +331,6 @@ def _autocast(device: torch.device, precision: str):
     if not use_bf16:
         return contextlib.nullcontext
     return lambda: torch.autocast(device.type, dtype=torch.bfloat16)
-
-
-def last_metrics(out: Path) -> dict:
-    """The last line of a run's metrics.jsonl ({} before its first epoch)."""
-    path = out / "metrics.jsonl"
-    lines = path.read_text().splitlines() if path.is_file() else []
-    return json.loads(lines[-1]) if lines else {}
 
 
 def _describe(metrics: dict, epochs: int) -> str:

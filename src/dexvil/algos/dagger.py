@@ -18,7 +18,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from dexvil.algos.bc import PolicyOptions, TrainConfig, TrainResult, evaluate_model, last_metrics, train_bc
+from dexvil.algos.bc import PolicyOptions, TrainConfig, TrainResult, evaluate_model, train_bc
 from dexvil.collect import CollectConfig
 from dexvil.data.episode import RecordSpec, record_episode
 from dexvil.data.hdf5 import (
@@ -30,6 +30,7 @@ from dexvil.data.hdf5 import (
     rejected_episodes,
 )
 from dexvil.experts import load_expert
+from dexvil.metrics import DAGGER_ROUNDS, METRICS, TENSORBOARD, MetricsLog, last_record, read_metrics
 from dexvil.policy import (
     CHECKPOINT,
     CheckpointError,
@@ -150,10 +151,9 @@ def run_dagger(
                   "next_episode": max(finished) + 1, "epochs": result.epochs,
                   "steps": result.steps, "train_loss": result.train_loss, "success_rate": result.success_rate,
                   "success_ci95": result.success_ci95, "wall_seconds": time.perf_counter() - start}
-        line = json.dumps(record)
-        with (out / "dagger.jsonl").open("a") as rounds:
-            rounds.write(line + "\n")
-        history.append(json.loads(line))  # as a resumed run reads it back
+        with MetricsLog(out, DAGGER_ROUNDS, step_key="trajectories", prefix="dagger/") as log:
+            log.append(record)
+        history.append(json.loads(json.dumps(record)))  # as a resumed run reads it back
         if progress:
             tqdm.write(f"round {round_index}: β {beta:.2f}, {trajectories} trajectories, "
                        f"student success {result.success_rate:.2f}")
@@ -197,7 +197,9 @@ def _adopt_bc_run(bc_run: Path, init_dataset: Path | None, out: Path) -> None:
     if (out / "config.json").exists():
         return
     shutil.copytree(checkpoint_dir(bc_run), out / CHECKPOINT)  # checkpoint_dir: a clear error if it has none
-    for name in ("metrics.jsonl", "config.json"):  # config last: it marks the adoption done
+    if (bc_run / TENSORBOARD).is_dir():
+        shutil.copytree(bc_run / TENSORBOARD, out / TENSORBOARD, dirs_exist_ok=True)
+    for name in (METRICS, "config.json"):  # config last: it marks the adoption done
         shutil.copyfile(bc_run / name, out / name)
 
 
@@ -207,11 +209,10 @@ def _evaluate_adopted(out: Path, config: DaggerConfig) -> TrainResult:
     _, trainer = load_training_state(out)
     summary = evaluate_model(model, run_config.env, config.eval_episodes, config.eval_seed, config.workers)
     return TrainResult(run=out, epochs=trainer["epoch"], steps=trainer["step"],
-                       train_loss=last_metrics(out).get("train_loss"),
+                       train_loss=last_record(out / METRICS).get("train_loss"),
                        valid_loss=None, success_rate=summary.success_rate, success_ci95=summary.success_ci95,
                        eval_episodes=summary.episodes, train_seconds=trainer["train_seconds"])
 
 
 def _history(out: Path) -> list[dict]:
-    path = out / "dagger.jsonl"
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.is_file() else []
+    return read_metrics(out / DAGGER_ROUNDS)

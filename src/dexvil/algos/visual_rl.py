@@ -16,7 +16,6 @@ optimizer.pt, read weights-only). Rerunning with `resume=True` continues.
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -30,6 +29,7 @@ from tqdm.auto import tqdm
 from dexvil.algos.bc import PolicyOptions, TrainResult, evaluate_model, resolve_device
 from dexvil.errors import DexvilError
 from dexvil.memory import keep_freed_memory
+from dexvil.metrics import MetricsLog, clear_metrics
 from dexvil.models import ModelConfig, VisuomotorPolicy
 from dexvil.policy import (
     RunConfig,
@@ -116,13 +116,14 @@ def train_visual_rl(
         progress_state = _restore(out, ppo, venv)
     else:
         write_run_config(out, run_config)
-        (out / "metrics.jsonl").unlink(missing_ok=True)
+        clear_metrics(out)
     venv.seed(config.seed + progress_state["epoch"])
     counter = _EpisodeCounter()
     per_iteration = config.n_steps * config.envs
     last: dict = {}
     bar = tqdm(total=config.timesteps, initial=progress_state["timesteps"], desc=f"PPO {task}", unit="step",
                disable=not progress, dynamic_ncols=True)
+    log = MetricsLog(out)
     try:
         while progress_state["timesteps"] < config.timesteps and not _out_of_time(progress_state, config):
             start = time.perf_counter()
@@ -148,8 +149,7 @@ def train_visual_rl(
             progress_state["wall_seconds"] += time.perf_counter() - start
             last["wall_seconds"] = progress_state["wall_seconds"]
             _save(out, ppo, venv, student, progress_state)
-            with (out / "metrics.jsonl").open("a") as metrics:
-                metrics.write(json.dumps(last) + "\n")
+            log.append(last)
             bar.update(per_iteration)
             returns = {} if last["episode_return"] is None else {"return": f"{last['episode_return']:.1f}"}
             bar.set_postfix(episodes=progress_state["trajectories"], **returns)
@@ -161,6 +161,7 @@ def train_visual_rl(
     finally:
         bar.close()
         venv.close()
+        log.close()
     return TrainResult(run=out, epochs=progress_state["epoch"], steps=progress_state["step"],
                        train_loss=last.get("train_loss") or float("nan"), valid_loss=None, success_rate=last.get("success_rate"),
                        success_ci95=last.get("success_ci95"), eval_episodes=last.get("eval_episodes", 0),
