@@ -2,35 +2,65 @@
 
 import json
 
-import pytest
+import torch
+from ddp_entry import train
 
 from dexvil.cli import main
+from dexvil.distributed import launch
+from dexvil.policy import load_model
+
+# Float summation order differs between one process of 2 threads and 2 of 1: measured 8e-6 after 9 steps.
+SAME_STEP = 1e-4
 
 
 def _losses(run):
     return [json.loads(line)["train_loss"] for line in (run / "metrics.jsonl").read_text().splitlines()]
 
 
-def _train(dataset, out, *extra):
-    return main(["train", "--dataset", str(dataset), "--out", str(out), "--batch-size", "64", "--lr", "1e-3",
-                 "--seed", "3", *extra])
+def _largest_difference(run, other):
+    mine, theirs = load_model(run)[1].state_dict(), load_model(other)[1].state_dict()
+    assert mine.keys() == theirs.keys()
+    return max((mine[k].float() - theirs[k].float()).abs().max().item() for k in mine)
 
 
-def test_two_processes_follow_the_single_process_loss_curve(door_dataset, tmp_path):
-    assert _train(door_dataset, tmp_path / "one", "--epochs", "3") == 0
-    assert _train(door_dataset, tmp_path / "two", "--epochs", "3", "--ddp", "2") == 0
-    one, two = _losses(tmp_path / "one"), _losses(tmp_path / "two")
-    assert len(two) == 3 and two[-1] < two[0]
-    # Same batches and gradients up to batch-norm statistics, computed per process on half the batch.
-    assert two == pytest.approx(one, rel=0.15, abs=0.1)
-    assert (tmp_path / "two" / "checkpoint" / "model.safetensors").is_file()
+def _train(dataset, out, epochs, processes=1, resume=False):
+    argv = [str(dataset), str(out), str(epochs), *(["resume"] if resume else [])]
+    assert (launch(train, argv, processes) if processes > 1 else train(argv)) == 0
 
 
-def test_resume_across_world_sizes(door_dataset, tmp_path):
-    out = tmp_path / "run"
-    assert _train(door_dataset, out, "--epochs", "1", "--ddp", "2") == 0
-    assert _train(door_dataset, out, "--epochs", "2", "--resume") == 0
-    assert [json.loads(line)["epoch"] for line in (out / "metrics.jsonl").read_text().splitlines()] == [1, 2]
+def test_two_processes_take_the_single_process_steps(door_dataset, tmp_path):
+    """Each rank takes half of each global batch and the gradients are averaged: the same steps as one process."""
+    _train(door_dataset, tmp_path / "one", 1)
+    _train(door_dataset, tmp_path / "two", 1, processes=2)
+    assert _largest_difference(tmp_path / "one", tmp_path / "two") < SAME_STEP
+    assert torch.allclose(torch.tensor(_losses(tmp_path / "two")), torch.tensor(_losses(tmp_path / "one")), rtol=1e-5)
+
+
+def test_resume_across_world_sizes_continues_the_same_run(door_dataset, tmp_path):
+    _train(door_dataset, tmp_path / "straight", 2)
+    for first, then in ((2, 1), (1, 2)):
+        run = tmp_path / f"{first}to{then}"
+        _train(door_dataset, run, 1, processes=first)
+        _train(door_dataset, run, 2, processes=then, resume=True)
+        assert [json.loads(line)["epoch"] for line in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2]
+        assert _largest_difference(run, tmp_path / "straight") < SAME_STEP, f"{first} → {then} processes"
+        assert torch.allclose(torch.tensor(_losses(run)), torch.tensor(_losses(tmp_path / "straight")), rtol=1e-5)
+
+
+def test_the_paper_network_trains_under_ddp_from_the_cli(door_dataset, tmp_path):
+    """With batch-norm each rank normalises its half batch: not the single-process step, but it trains."""
+    out = tmp_path / "bn"
+    assert main(["train", "--dataset", str(door_dataset), "--out", str(out), "--batch-size", "64", "--epochs", "2",
+                 "--lr", "1e-3", "--ddp", "2"]) == 0
+    losses = _losses(out)
+    assert len(losses) == 2 and losses[1] < losses[0]
+    assert load_model(out)[1].config.batch_norm
+
+
+def test_a_failing_rank_is_one_sentence(tmp_path, capsys):
+    assert main(["train", "--dataset", str(tmp_path / "missing.hdf5"), "--out", str(tmp_path / "run"),
+                 "--epochs", "1", "--ddp", "2"]) == 2
+    assert "A DDP training process failed" in capsys.readouterr().err
 
 
 def test_global_batch_must_split_evenly(door_dataset, tmp_path, capsys):

@@ -66,7 +66,7 @@ def launch(entry: Callable[[Sequence[str]], int], argv: Sequence[str], processes
     try:
         while not context.join():
             pass
-    except mp.ProcessException as error:  # a rank raised, or exited with an error status
+    except (mp.ProcessRaisedException, mp.ProcessExitedException) as error:  # a rank raised, or exited with an error
         raise DexvilError(f"A DDP training process failed: {str(error).strip().splitlines()[-1]}") from None
     return 0
 

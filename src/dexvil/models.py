@@ -38,6 +38,8 @@ class ModelConfig:
     use_touch: bool = True
     channels: tuple[int, ...] = (16, 32, 32, 32)
     """3×3 convolutions, each with batch-norm and ReLU, max-pooled after all but the last."""
+    batch_norm: bool = True
+    """The paper's; False: without it (a network whose training step does not depend on how a batch is split)."""
     feature_dim: int = 200
     hidden_dim: int = 128
     """Width of the fused layer is hidden_dim + the proprio and touch sizes (the authors' 128 + p)."""
@@ -66,11 +68,12 @@ class ModelConfig:
         return cls(**{**values, "channels": tuple(values["channels"])})
 
 
-def conv_encoder(in_channels: int, channels: tuple[int, ...], pools: int) -> nn.Sequential:
+def conv_encoder(in_channels: int, channels: tuple[int, ...], pools: int, batch_norm: bool = True) -> nn.Sequential:
     """3×3 conv + batch-norm + ReLU per entry of `channels`, 2×2 max-pooled after the first `pools` of them."""
     layers: list[nn.Module] = []
     for i, out_channels in enumerate(channels):
-        layers += [nn.Conv2d(in_channels, out_channels, 3, padding=1), nn.BatchNorm2d(out_channels), nn.ReLU()]
+        norm = nn.BatchNorm2d(out_channels) if batch_norm else nn.Identity()
+        layers += [nn.Conv2d(in_channels, out_channels, 3, padding=1), norm, nn.ReLU()]
         if i < pools:
             layers.append(nn.MaxPool2d(2))
         in_channels = out_channels
@@ -102,7 +105,7 @@ class VisuomotorPolicy(nn.Module):
         frames_in = 1 if config.fusion == "late" else config.frames
         keypoint_encoder = config.encoder == "spatial-softmax"
         pools = _SPATIAL_POOLS if keypoint_encoder else len(config.channels) - 1
-        self.encoder = conv_encoder(3 * frames_in, config.channels, pools)
+        self.encoder = conv_encoder(3 * frames_in, config.channels, pools, config.batch_norm)
         with torch.no_grad():
             probe = torch.zeros(1, 3 * frames_in, config.image_size, config.image_size)
             _, maps, height, width = self.encoder(probe).shape

@@ -69,6 +69,10 @@ class PolicyOptions:
     encoder: str = "flatten"
     """flatten: the paper's CNN head; spatial-softmax: learned keypoints (see `models`)."""
     keypoints: int = 32
+    dropout: float = 0.2
+    """Before the feature layer of the flatten encoder (the paper's 0.2)."""
+    batch_norm: bool = True
+    """Batch-norm after each convolution (the paper's)."""
 
 
 @dataclass(frozen=True)
@@ -185,8 +189,6 @@ def train_bc(
     forward = DistributedDataParallel(model) if group.world > 1 else model
     forward = torch.compile(forward) if config.compile else forward
     autocast = _autocast(device, config.precision)
-    generator = torch.Generator().manual_seed(config.seed + trainer["epoch"])  # batch order: the same on every rank
-    shifts = torch.Generator().manual_seed(config.seed + trainer["epoch"] + 7919 * (group.rank + 1))
     show = progress and group.is_main
 
     epoch, step, train_seconds = trainer["epoch"], trainer["step"], trainer["train_seconds"]
@@ -196,7 +198,10 @@ def train_bc(
         while epoch < config.epochs and not (config.max_minutes and train_seconds >= 60 * config.max_minutes):
             start = time.perf_counter()
             model.train()
-            order = sample_order(train_data, config.sampler, config.window, generator)
+            # Seeded per epoch, so a resumed run takes the batches an uninterrupted one would (the same on every rank).
+            order = sample_order(train_data, config.sampler, config.window,
+                                 torch.Generator().manual_seed(config.seed + epoch))
+            shifts = torch.Generator().manual_seed(config.seed + epoch + 7919 * (group.rank + 1))
             # Each rank takes its contiguous share of each global batch (a last batch too small to share is dropped).
             batches = [order[i : i + config.batch_size].tensor_split(group.world)[group.rank]
                        for i in range(0, len(order), config.batch_size) if len(order) - i >= group.world]
@@ -320,7 +325,8 @@ def _run_config(out: Path, env_args: dict, options: PolicyOptions, config: Train
     model = ModelConfig(image_size=env_args["size"], proprio_dim=spec.proprio_dim, touch_dim=len(spec.touch_sensors),
                         action_dim=spec.action_dim, frames=options.frames, fusion=options.fusion,
                         use_proprio=options.proprio, use_touch=options.touch, loss=options.loss,
-                        encoder=options.encoder, keypoints=options.keypoints)
+                        encoder=options.encoder, keypoints=options.keypoints, dropout=options.dropout,
+                        batch_norm=options.batch_norm)
     env = EnvConfig(task=spec.name, camera=camera, size=env_args["size"], frames=options.frames,
                     touch="binary" if options.touch else "off", quality=env_args["quality"])
     return RunConfig(model=model, env=env, dataset_env_args=env_args, train=asdict(config))

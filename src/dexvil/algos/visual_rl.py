@@ -246,7 +246,7 @@ def student_run_config(task: str, size: int, options: PolicyOptions, config: RLC
     model = ModelConfig(image_size=size, proprio_dim=spec.proprio_dim, touch_dim=len(spec.touch_sensors),
                         action_dim=spec.action_dim, frames=options.frames, fusion=options.fusion,
                         use_proprio=options.proprio, use_touch=options.touch, dropout=0.0,
-                        encoder=options.encoder, keypoints=options.keypoints)
+                        encoder=options.encoder, keypoints=options.keypoints, batch_norm=options.batch_norm)
     env = EnvConfig(task=spec.name, camera=options.camera or "vil_camera", size=size, frames=options.frames,
                     touch="binary" if options.touch else "off", proprio=options.proprio)
     return RunConfig(model=model, env=env, dataset_env_args={}, train={"algo": "visual-rl", **asdict(config)})
