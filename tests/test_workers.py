@@ -1,6 +1,7 @@
 """The worker pool: results, crash reports and retries, with real worker processes."""
 
 import os
+import threading
 import time
 from pathlib import Path
 
@@ -33,15 +34,27 @@ def raise_on_2(env, marker_dir, key):
     return key
 
 
-def die_after_replying(env, marker_dir, key):
-    """Key 0 kills its worker from a timer thread, outside the job's own control flow."""
+def die_while_busy(env, marker_dir, key):
+    """Key 0 kills its worker from a timer thread, outside the job's own control flow, before replying."""
     marker = Path(marker_dir) / "died"
     if key == 0 and not marker.exists():
         marker.touch()
-        import threading
-
         threading.Timer(0.05, os._exit, args=(9,)).start()
     time.sleep(0.2)
+    return key
+
+
+def die_once_idle(env, marker_dir, key):
+    """Key 0 replies, then its worker dies 0.1 s later, idle; key 1 fails once after 1 s, so it is pending again
+    while key 0's worker lies dead."""
+    marker = Path(marker_dir) / f"seen-{key}"
+    first = not marker.exists()
+    marker.touch()
+    if key == 0 and first:
+        threading.Timer(0.1, os._exit, args=(9,)).start()
+    if key == 1 and first:
+        time.sleep(1.0)
+        raise RuntimeError("once")
     return key
 
 
@@ -58,11 +71,19 @@ def test_dead_worker_is_reported_and_its_job_retried(tmp_path):
     assert messages == ["seed 3 failed (worker process died (exit code 7)); retrying it once"]
 
 
-def test_worker_killed_by_a_thread_is_replaced(tmp_path):
+def test_worker_killed_by_a_thread_while_busy_is_replaced_and_its_job_retried(tmp_path):
     messages = []
-    results = dict(run_jobs(die_after_replying, ENV, str(tmp_path), range(8), workers=2, on_failure=messages.append))
+    results = dict(run_jobs(die_while_busy, ENV, str(tmp_path), range(8), workers=2, on_failure=messages.append))
     assert results == {k: k for k in range(8)}
-    assert len(messages) == 1 and "worker process died" in messages[0] and "exit code 9" in messages[0]
+    assert messages == ["job 0 failed (worker process died (exit code 9)); retrying it once"]
+
+
+def test_worker_that_died_idle_is_replaced_before_it_is_given_a_job(tmp_path):
+    messages = []
+    results = dict(run_jobs(die_once_idle, ENV, str(tmp_path), range(2), workers=2, on_failure=messages.append))
+    assert results == {0: 0, 1: 1}
+    assert len(messages) == 2 and messages[0].startswith("job 1 failed (RuntimeError: once")
+    assert messages[1] == "a worker process died while idle (exit code 9); started a new one"
 
 
 def test_a_job_failing_twice_stops_with_its_key_and_error(tmp_path):
@@ -75,3 +96,14 @@ def test_a_job_failing_twice_stops_with_its_key_and_error(tmp_path):
 def test_env_that_cannot_be_built_is_a_clear_error():
     with pytest.raises(WorkerError, match="could not build its env: ValueError: Unknown camera 'nope'"):
         list(run_jobs(square_after_steps, EnvConfig(task="door", camera="nope").make, None, range(2), workers=2))
+
+
+def env_that_hangs():
+    time.sleep(60)
+
+
+def test_a_worker_that_hangs_while_starting_is_a_clear_error():
+    start = time.perf_counter()
+    with pytest.raises(WorkerError, match=r"A worker did not start within 1 s .*retry with --workers 1"):
+        list(run_jobs(square_after_steps, env_that_hangs, None, range(2), workers=2, startup_timeout=1.0))
+    assert time.perf_counter() - start < 30, "the hung workers are stopped, not waited for"
