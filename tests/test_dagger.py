@@ -1,6 +1,7 @@
 """DAgger: β schedules, mixture rollouts labelled by the expert, aggregation, per-round retraining, resume."""
 
 import json
+import shutil
 
 import h5py
 import numpy as np
@@ -61,8 +62,8 @@ def test_rounds_aggregate_mixture_data_labelled_by_the_expert(dagger_run):
     assert (out / "dagger_curve.png").stat().st_size > 1000 and (out / "learning_curve.png").is_file()
 
 
-def test_rerun_resumes_after_the_last_finished_round(dagger_run):
-    out, history = dagger_run
+def test_rerun_resumes_after_the_last_finished_round(dagger_run, tmp_path):
+    out, history = shutil.copytree(dagger_run[0], tmp_path / "run"), dagger_run[1]  # the module's run stays as it is
     before = (out / "dagger.jsonl").read_text()
     with h5py.File(out / "data.hdf5") as file:
         first_frames = file["data/demo_3/obs/vil_camera_image"][()]
@@ -105,3 +106,21 @@ def test_init_checkpoint_is_round_zeros_student(door_dataset, tmp_path):
     assert (bc_run / "checkpoint" / "model.safetensors").is_file(), "the BC run itself is left as it was"
     with pytest.raises(ValueError, match="needs --init-dataset"):
         run_dagger(config=config, out=tmp_path / "other", init_checkpoint=bc_run, progress=False)
+
+
+def test_a_run_killed_during_a_rounds_rollouts_resumes_that_round(dagger_run, tmp_path):
+    """What kill -9 during round 2's rollouts leaves: round 1 recorded, episode 4 of round 2 written, 5 not."""
+    out, history = shutil.copytree(dagger_run[0], tmp_path / "run"), dagger_run[1]
+    lines = (out / "dagger.jsonl").read_text().splitlines(keepends=True)
+    (out / "dagger.jsonl").write_text("".join(lines[:2]))
+    with h5py.File(out / "data.hdf5", "a") as file:
+        del file["data/demo_5"]
+        kept_frames = file["data/demo_4/obs/vil_camera_image"][()]
+    resumed = run_dagger(config=TINY, out=out, train=TRAIN, progress=False)
+    assert resumed[:2] == history[:2] and resumed[2]["round"] == 2 and resumed[2]["trajectories"] == 6
+    with h5py.File(out / "data.hdf5") as file:
+        assert sorted(file["data"]) == [f"demo_{i}" for i in range(6)]
+        assert np.array_equal(file["data/demo_4/obs/vil_camera_image"][()], kept_frames), "episode 4 is kept"
+        redone = file["data/demo_5"]
+        assert redone.attrs["seed"] == 5 and redone.attrs["beta"] == pytest.approx(0.25)
+        assert int(file["data"].attrs["total"]) == 6 * 200
