@@ -2,8 +2,10 @@
 
 import json
 import shutil
+from dataclasses import replace
 
 import h5py
+import imageio.v2 as imageio
 import pytest
 import torch
 from tensorboard_events import tensorboard_scalars
@@ -98,16 +100,23 @@ def test_options_reach_the_model(door_dataset, tmp_path):
 
 
 def test_cli_train_eval_video_and_plot(door_dataset, tmp_path, capsys):
+    """Through the CLI with the keypoint encoder: train, reload the checkpoint to evaluate, GIF and MP4 videos."""
     run = tmp_path / "cli"
     assert main(["train", "--dataset", str(door_dataset), "--out", str(run), "--epochs", "1", "--batch-size", "64",
-                 "--eval-episodes", "1"]) == 0
+                 "--eval-episodes", "1", "--encoder", "spatial-softmax", "--keypoints", "8"]) == 0
     assert "1 epochs, 10 steps" in capsys.readouterr().out
-    video = tmp_path / "student.mp4"
+    _, model = load_model(run)
+    assert model.config.encoder == "spatial-softmax" and model.encoder[-1].to_keypoints.out_channels == 8
+    video = tmp_path / "student.gif"
     assert main(["eval", str(run), "--episodes", "2", "--workers", "2", "--json", "--video", str(video),
                  "--video-episodes", "1"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["episodes"] == 2 and report["seeds"] == [10000, 10001] and len(report["per_episode"]) == 2
-    assert video.stat().st_size > 1000 and (run / "eval_seed10000_n2.json").is_file()
+    frames = imageio.mimread(video)
+    assert len(frames) == 200 and all(frame.shape == frames[0].shape for frame in frames), "one per step of door"
+    assert (run / "eval_seed10000_n2.json").is_file()
+    assert main(["eval", str(run), "--episodes", "1", "--video", str(tmp_path / "student.avi")]) == 2
+    assert "Unknown video format '.avi': use .mp4 or .gif." in capsys.readouterr().err
     assert main(["plot", str(run)]) == 0
     assert (run / "learning_curve.png").stat().st_size > 1000
     assert main(["eval", str(tmp_path / "nothing")]) == 2
@@ -149,3 +158,39 @@ def test_shift_augmentation_trains_but_validation_sees_unshifted_frames(tmp_path
         expected = model.eval().loss(model(batch["rgb"], batch["proprio"], batch["touch"]), batch["action"]).item()
     assert result.valid_loss == pytest.approx(expected, rel=1e-4), "validation frames are not shifted"
     assert read_run_config(run).train["augment"] == "shift"
+
+
+class StepClock:
+    """A clock that moves `step` seconds at each reading: every epoch then lasts exactly `step` seconds."""
+
+    def __init__(self, step: float) -> None:
+        self.now, self.step = 0.0, step
+
+    def __call__(self) -> float:
+        self.now += self.step
+        return self.now
+
+
+def test_max_minutes_stops_after_the_epoch_that_crosses_it(door_dataset, tmp_path):
+    run, config = tmp_path / "timed", TrainConfig(epochs=10, batch_size=64, max_minutes=1.2)  # 72 s
+    result = train_bc(dataset=door_dataset, out=run, config=config, progress=False, clock=StepClock(30.0))
+    assert (result.epochs, result.train_seconds) == (3, 90.0), "30 s, 60 s, then 90 s ≥ 72 s"
+    resumed = train_bc(dataset=door_dataset, out=run, config=replace(config, max_minutes=2.0), resume=True,
+                       progress=False, clock=StepClock(30.0))
+    assert (resumed.epochs, resumed.train_seconds) == (4, 120.0), "a resumed run counts the time already spent"
+
+
+def test_ctrl_c_keeps_the_last_epoch_and_says_how_to_resume(door_dataset, tmp_path):
+    run = tmp_path / "interrupted"
+
+    def interrupt_after_second(metrics: dict) -> None:
+        if metrics["epoch"] == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt, match=r"the last checkpoint \(epoch 2\) is in .*rerun with --resume"):
+        train_bc(dataset=door_dataset, out=run, config=TrainConfig(epochs=3, batch_size=64), progress=False,
+                 on_epoch=interrupt_after_second)
+    assert [json.loads(line)["epoch"] for line in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2]
+    result = train_bc(dataset=door_dataset, out=run, config=TrainConfig(epochs=3, batch_size=64), resume=True,
+                      progress=False)
+    assert (result.epochs, result.steps) == (3, 30)

@@ -146,8 +146,13 @@ def train_bc(
     resume: bool = False,
     progress: bool = True,
     on_epoch: Callable[[dict], None] | None = None,
+    clock: Callable[[], float] = time.perf_counter,
 ) -> TrainResult:
-    """Train (or resume) a BC run in `out` on `dataset`; returns the final metrics."""
+    """Train (or resume) a BC run in `out` on `dataset`; returns the final metrics.
+
+    `on_epoch` receives each epoch's metrics (on rank 0); `clock` (seconds) measures training time, which
+    `max_minutes` bounds.
+    """
     _check(config)
     out = Path(out)
     device = resolve_device(config.device)
@@ -196,7 +201,7 @@ def train_bc(
     log = MetricsLog(out) if group.is_main else None
     try:
         while epoch < config.epochs and not (config.max_minutes and train_seconds >= 60 * config.max_minutes):
-            start = time.perf_counter()
+            start = clock()
             model.train()
             # Seeded per epoch, so a resumed run takes the batches an uninterrupted one would (the same on every rank).
             order = sample_order(train_data, config.sampler, config.window,
@@ -228,7 +233,7 @@ def train_bc(
                 losses.append(loss.item())
                 bar.set_postfix(loss=f"{losses[-1]:.3f}")
             bar.close()
-            train_seconds += time.perf_counter() - start
+            train_seconds += clock() - start
             epoch += 1
             train_seconds = group.mean(train_seconds)  # every rank stops after the same epoch
             last = {"epoch": epoch, "step": step, "samples": step * config.batch_size,
