@@ -198,6 +198,28 @@ def test_disk_full_keeps_earlier_episodes(small_disk, capsys):
     assert inspect_dataset(path).episodes == 4
 
 
+def test_disk_full_without_root_through_the_free_space_check(tmp_path, monkeypatch, capsys):
+    """The writer's free-space check with a disk that fills after the first episode (no tmpfs needed)."""
+    path = tmp_path / "door.hdf5"
+    real_usage = shutil.disk_usage
+    readings = []
+
+    def filling_disk(folder):
+        readings.append(folder)
+        usage = real_usage(folder)
+        return usage._replace(free=usage.free if len(readings) == 1 else 1024)
+
+    monkeypatch.setattr(shutil, "disk_usage", filling_disk)
+    command = ["collect", "--task", "door", "--episodes", "3", "--size", str(SIZE), "--out", str(path), "--workers", "1"]
+    assert main(command) == 2
+    err = capsys.readouterr().err
+    assert "Not enough free disk space to write episode 1" in err and "the 1 episodes finished before it are intact" in err
+    assert "0.0 MiB are free" in err
+    monkeypatch.undo()
+    assert inspect_dataset(path).episodes == 1 and not inspect_dataset(path).broken
+    assert main(command) == 0 and inspect_dataset(path).episodes == 3
+
+
 # --------------------------------------------------------------- kill and resume
 def _collect_command(path, episodes, workers):
     return [sys.executable, "-m", "dexvil", "collect", "--task", "door", "--episodes", str(episodes),
