@@ -230,6 +230,15 @@ def _dataset_info(args: argparse.Namespace) -> int:
     return 1 if info.broken else 0
 
 
+def _dataset_export(args: argparse.Namespace) -> int:
+    from dexvil.export.lerobot import export_lerobot
+
+    report = export_lerobot(Path(args.dataset), Path(args.out), cameras=tuple(args.camera) if args.camera else None)
+    print(f"{report.path}: LeRobot v3.0 dataset, {report.episodes} episodes, {report.frames} frames at {report.fps} fps, "
+          f"videos of {', '.join(report.cameras)}, in {report.seconds:.1f} s")
+    return 0
+
+
 def _train(args: argparse.Namespace) -> int:
     from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
     from dexvil.algos.dagger import BetaSchedule, DaggerConfig, run_dagger
@@ -434,6 +443,13 @@ def _parser() -> argparse.ArgumentParser:
     info.add_argument("path", help="HDF5 dataset")
     info.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     info.set_defaults(handler=_dataset_info)
+    export = dataset_commands.add_parser("export", help="write a dataset in another library's format (LeRobot v3.0)")
+    export.add_argument("dataset", help="HDF5 dataset")
+    export.add_argument("--format", required=True, choices=("lerobot",),
+                        help="lerobot: a LeRobotDataset folder (parquet rows, one MP4 per camera, meta/)")
+    export.add_argument("--out", required=True, help="folder to create (an existing one is refused)")
+    _camera_argument(export, "camera to export (repeatable; default: all cameras of the dataset)")
+    export.set_defaults(handler=_dataset_export)
 
     train = commands.add_parser("train", help="train a visuomotor policy: behaviour cloning, DAgger or visual RL")
     train.add_argument("--algo", default="bc", choices=("bc", "dagger", "visual-rl"),
