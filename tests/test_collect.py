@@ -1,5 +1,6 @@
 """Collection into HDF5, resume, refusal, re-rendering and the dataset reader, on real files."""
 
+import contextlib
 import json
 import os
 import shutil
@@ -226,24 +227,37 @@ def _collect_command(path, episodes, workers):
             "--size", str(SIZE), "--workers", str(workers), "--out", str(path)]
 
 
-def _wait_for_progress(process, stderr_lines, episodes_done, timeout=240):
+def _wait_for_progress(process, stderr_chunks, episodes_done, timeout=240):
     deadline = time.time() + timeout
     while time.time() < deadline:
-        if any(f"| {episodes_done}/" in line for line in stderr_lines):
+        if f"| {episodes_done}/" in "".join(stderr_chunks):  # joined: a chunk may end inside the progress bar
             return
-        assert process.poll() is None, "".join(stderr_lines)
+        assert process.poll() is None, "".join(stderr_chunks)
         time.sleep(0.2)
     pytest.fail("collection made no progress")
 
 
-def _start_collect(path, episodes):
-    """`dexvil collect` with 2 workers in a subprocess; its stderr collected by a thread."""
-    process = subprocess.Popen(_collect_command(path, episodes, 2), stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
-                               text=True)
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(iter(lambda: process.stderr.read(256), "")), daemon=True)
-    reader.start()
-    return process, lines, reader
+@pytest.fixture
+def start_collect():
+    """Starts `dexvil collect` with 2 workers in a subprocess (its stderr read by a thread); whatever is left of
+    its process group is killed when the test ends, passed or failed."""
+    started = []
+
+    def start(path, episodes):
+        process = subprocess.Popen(_collect_command(path, episodes, 2), stderr=subprocess.PIPE,
+                                   stdout=subprocess.DEVNULL, text=True, start_new_session=True)
+        started.append(process)
+        chunks: list[str] = []
+        reader = threading.Thread(target=lambda: chunks.extend(iter(lambda: process.stderr.read(256), "")),
+                                  daemon=True)
+        reader.start()
+        return process, chunks, reader
+
+    yield start
+    for process in started:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)  # the group outlives its leader: workers too
+        process.wait(timeout=30)
 
 
 def _running(pid):
@@ -259,16 +273,17 @@ def _children(pid):
     return [int(p) for p in out.split()]
 
 
-def test_killed_worker_is_reported_and_its_episode_retried(tmp_path):
+def test_killed_worker_is_reported_and_its_episode_retried(tmp_path, start_collect):
     path = tmp_path / "workers.hdf5"
-    process, lines, reader = _start_collect(path, 5)
+    process, lines, reader = start_collect(path, 5)
     _wait_for_progress(process, lines, 1)
     workers = [p for p in _children(process.pid) if "spawn_main" in open(f"/proc/{p}/cmdline").read()]
     assert len(workers) == 2
     os.kill(workers[0], signal.SIGKILL)
     assert process.wait(timeout=300) == 0, "".join(lines)
     reader.join(timeout=10)
-    # Busy, its episode is retried; idle (between episodes), it is replaced. Either way it is reported.
+    # Busy, its episode is retried; idle (between episodes), it is replaced. Either way it is reported (a real
+    # kill lands at any moment: test_workers.py pins each branch down deterministically).
     output = "".join(lines)
     assert ("failed (worker process died (exit code -9)); retrying it once" in output
             or "a worker process died while idle (exit code -9); started a new one" in output), output
@@ -276,9 +291,9 @@ def test_killed_worker_is_reported_and_its_episode_retried(tmp_path):
         assert sorted(int(file[f"data/{n}"].attrs["seed"]) for n in file["data"]) == [0, 1, 2, 3, 4]
 
 
-def test_ctrl_c_saves_finished_episodes_and_says_how_to_resume(tmp_path):
+def test_ctrl_c_saves_finished_episodes_and_says_how_to_resume(tmp_path, start_collect):
     path = tmp_path / "interrupted.hdf5"
-    process, lines, reader = _start_collect(path, 8)
+    process, lines, reader = start_collect(path, 8)
     _wait_for_progress(process, lines, 1)
     process.send_signal(signal.SIGINT)
     assert process.wait(timeout=60) == 130
@@ -289,9 +304,9 @@ def test_ctrl_c_saves_finished_episodes_and_says_how_to_resume(tmp_path):
     assert 1 <= saved.episodes < 8 and not saved.broken
 
 
-def test_killed_parent_leaves_a_readable_file_and_rerun_resumes(tmp_path):
+def test_killed_parent_leaves_a_readable_file_and_rerun_resumes(tmp_path, start_collect):
     path = tmp_path / "parent.hdf5"
-    process, lines, _ = _start_collect(path, 6)
+    process, lines, _ = start_collect(path, 6)
     _wait_for_progress(process, lines, 2)
     workers = _children(process.pid)
     process.send_signal(signal.SIGKILL)
