@@ -17,3 +17,11 @@ def test_import_is_light_and_picks_egl_without_display():
     env = {"PATH": "/usr/bin:/bin"}
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     assert result.stdout.split() == ["egl", "False", "False"]
+
+
+def test_reading_datasets_and_the_worker_pool_load_no_simulator():
+    """The storage layer (and the schedulers) sit below the simulator: reading a dataset does not import MuJoCo."""
+    code = ("import sys; import dexvil.data.dataset, dexvil.data.inspect, dexvil.metrics, dexvil.workers; "
+            "print(sorted(m for m in ('mujoco', 'gymnasium_robotics', 'dexvil.env') if m in sys.modules))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "[]"

@@ -9,7 +9,8 @@ ray = pytest.importorskip("ray")
 
 from dexvil.experts import load_expert
 from dexvil.rollout import EnvConfig, run_episodes
-from dexvil.workers import WorkerError, run_jobs
+from dexvil.errors import WorkerError
+from dexvil.workers import run_jobs
 
 ENV = EnvConfig(task="door", camera=None).make
 
@@ -71,7 +72,7 @@ def test_a_sweep_runs_as_ray_tasks_retries_failures_and_resumes(tmp_path):
     blocked = touch.run_folder(tmp_path)
     blocked.parent.mkdir(parents=True)
     blocked.write_text("a file where the run folder should be")  # this run fails, both times
-    with pytest.raises(DexvilError, match=r"1 run\(s\) failed twice: fig5 pen touch seed 0 \("):
+    with pytest.raises(DexvilError, match=r"1 run\(s\) failed: Run fig5 pen touch seed 0 failed twice: .*; then: "):
         reproduce("fig5", ("pen",), 1, "smoke", tmp_path, progress=False, executor="ray")
     assert (no_touch.folder(tmp_path) / "result.json").is_file(), "the other run went on"
     blocked.unlink()

@@ -13,10 +13,10 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from dexvil.data.episode import RecordSpec, record_episode
 from dexvil.data.hdf5 import DemoWriter
 from dexvil.env import check_camera
 from dexvil.experts import DEFAULT_VARIANT, load_expert
+from dexvil.recording import RecordSpec, record_episode
 from dexvil.rollout import EnvConfig
 from dexvil.tasks import get_task
 from dexvil.workers import report_above, run_jobs

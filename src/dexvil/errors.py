@@ -3,3 +3,7 @@
 
 class DexvilError(Exception):
     """Base of the errors the CLI reports as one line, without a traceback."""
+
+
+class WorkerError(DexvilError):
+    """A worker could not start, or a job failed twice (local processes or Ray actors alike)."""

@@ -96,6 +96,10 @@ class RunSpec:
     """dagger | bc | visual-rl (fig4); touch | no-touch (fig5); <view>/touch | <view>/no-touch (table1)."""
     seed: int
 
+    def title(self) -> str:
+        """e.g. fig5 pen touch seed 0."""
+        return f"{self.experiment} {self.task} {self.name} seed {self.seed}"
+
     def folder(self, root: Path) -> Path:
         """Where the run's result.json lives."""
         return Path(root) / self.experiment / self.task / self.name / f"seed{self.seed}"

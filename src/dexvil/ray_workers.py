@@ -16,7 +16,8 @@ from collections import deque
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from dexvil.errors import DexvilError
+from dexvil.errors import DexvilError, WorkerError
+from dexvil.retry import RetryOnce
 
 try:
     import ray
@@ -46,21 +47,17 @@ def ensure_ray(address: str | None = None) -> None:
 def run_on_ray(job: Callable, make_env: Callable, context: Any, keys: list[int], size: int, key_name: str,
                report: Callable[[str], None], address: str | None = None) -> Iterator[tuple[int, Any]]:
     """Yield `(key, job(env, context, key))` for every key, in completion order, from `size` Ray actors."""
-    from dexvil.workers import WorkerError
-
     ensure_ray(address)
     actor_class = ray.remote(num_cpus=1, max_restarts=0)(_EnvActor)
     shared = ray.put(context)
     pending: deque[int] = deque(keys)
-    failures: dict[int, str] = {}
+    retry = RetryOnce(key_name, report)
     idle = [actor_class.remote(job, make_env, shared) for _ in range(size)]
     running: dict[Any, tuple[Any, int]] = {}
 
     def fail(key: int, reason: str) -> None:
-        if key in failures:
-            raise WorkerError(f"{key_name.capitalize()} {key} failed twice: {failures[key]}; then: {reason}.")
-        failures[key] = reason
-        report(f"{key_name} {key} failed ({reason}); retrying it once")
+        if not retry.may_retry(key, reason):
+            raise WorkerError(retry.failed_twice(key, reason))
         pending.appendleft(key)
 
     try:

@@ -35,6 +35,7 @@ from dexvil.experiments import (
 )
 from dexvil.metrics import METRICS, read_metrics
 from dexvil.plots import contact_sheet
+from dexvil.retry import RetryOnce
 
 
 def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, out: Path,
@@ -102,10 +103,10 @@ def _run_on_ray(todo: list[RunSpec], budget: str, out: Path, gpus: float, progre
     ensure_ray()
     task = ray.remote(num_cpus=BUDGETS[budget].workers, num_gpus=gpus, max_retries=0,
                       runtime_env={"env_vars": {EXECUTOR_VARIABLE: "local"}})(run_and_save)
-    attempts = {spec: 1 for spec in todo}
     running = {task.remote(spec, budget, out): spec for spec in todo}
     failed: list[str] = []
     with tqdm(total=len(todo), desc="runs on Ray", unit="run", disable=not progress, dynamic_ncols=True) as bar:
+        retry = RetryOnce("run", bar.write, label=RunSpec.title)
         while running:
             (ready,), _ = ray.wait(list(running), num_returns=1)
             spec = running.pop(ready)
@@ -114,16 +115,13 @@ def _run_on_ray(todo: list[RunSpec], budget: str, out: Path, gpus: float, progre
                 bar.update(1)
             except ray.exceptions.RayError as error:
                 reason = str(error).strip().splitlines()[-1]
-                name = f"{spec.experiment} {spec.task} {spec.name} seed {spec.seed}"
-                if attempts[spec] == 1:
-                    attempts[spec] = 2
-                    bar.write(f"run {name} failed ({reason}); retrying it once")
+                if retry.may_retry(spec, reason):
                     running[task.remote(spec, budget, out)] = spec
                 else:
-                    failed.append(f"{name} ({reason})")
+                    failed.append(retry.failed_twice(spec, reason))
                     bar.update(1)
     if failed:
-        raise DexvilError(f"{len(failed)} run(s) failed twice: {'; '.join(failed)}. Rerun to retry them; "
+        raise DexvilError(f"{len(failed)} run(s) failed: {' '.join(failed)} Rerun to retry them; "
                           "the finished runs are kept.")
 
 

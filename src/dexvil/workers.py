@@ -22,7 +22,8 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
-from dexvil.errors import DexvilError
+from dexvil.errors import WorkerError
+from dexvil.retry import RetryOnce
 
 STARTUP_TIMEOUT_S = 180.0
 EXECUTORS = ("local", "ray")
@@ -30,10 +31,6 @@ EXECUTOR_VARIABLE = "DEXVIL_EXECUTOR"
 
 Job = Callable[[Any, Any, int], Any]
 EnvFactory = Callable[[], Any]
-
-
-class WorkerError(DexvilError):
-    """A worker could not start, or a job failed twice."""
 
 
 @dataclass
@@ -115,7 +112,7 @@ def _run_pool(
 ) -> Iterator[tuple[int, Any]]:
     spawn = multiprocessing.get_context("spawn")
     pending: deque[int] = deque(keys)
-    failures: dict[int, str] = {}
+    retry = RetryOnce(key_name, report)
     pool: list[_Worker] = []
 
     def start() -> _Worker:
@@ -130,10 +127,8 @@ def _run_pool(
         worker.key = None
         if key is None:
             return
-        if key in failures:
-            raise WorkerError(f"{key_name.capitalize()} {key} failed twice: {failures[key]}; then: {reason}.")
-        failures[key] = reason
-        report(f"{key_name} {key} failed ({reason}); retrying it once")
+        if not retry.may_retry(key, reason):
+            raise WorkerError(retry.failed_twice(key, reason))
         pending.appendleft(key)
 
     def replace(worker: _Worker) -> _Worker:

@@ -20,7 +20,6 @@ from tqdm import tqdm
 
 from dexvil.algos.bc import PolicyOptions, TrainConfig, TrainResult, evaluate_model, train_bc
 from dexvil.collect import CollectConfig
-from dexvil.data.episode import RecordSpec, record_episode
 from dexvil.data.hdf5 import (
     DemoWriter,
     completed_demos,
@@ -40,6 +39,7 @@ from dexvil.policy import (
     load_training_state,
     read_run_config,
 )
+from dexvil.recording import RecordSpec, record_episode
 from dexvil.rollout import EnvConfig
 from dexvil.workers import report_above, run_jobs
 

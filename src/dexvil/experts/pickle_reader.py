@@ -110,7 +110,7 @@ def _dtype(spec: Any, *args: Any) -> np.dtype:
 
 
 def _numpy(name: str) -> Any:
-    import numpy._core.multiarray as multiarray
+    from numpy._core import multiarray
 
     return {"_reconstruct": multiarray._reconstruct, "scalar": multiarray.scalar}[name]
 
