@@ -16,7 +16,7 @@ endif
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev,rl,ray,lerobot]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,rl,ray,lerobot,tensorboard]'
 	touch $(STAMP)
 
 install: $(STAMP)

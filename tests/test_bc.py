@@ -8,14 +8,14 @@ import h5py
 import imageio.v2 as imageio
 import pytest
 import torch
-from tensorboard_events import tensorboard_scalars
+from tensorboard_events import tensorboard_images, tensorboard_scalars
 
 from dexvil.algos.bc import PolicyOptions, TrainConfig, TrainingDiverged, train_bc
 from dexvil.cli import main
 from dexvil.collect import CollectConfig, collect
 from dexvil.policy import CheckpointError, StudentPolicy, load_model, read_run_config
 
-TINY = TrainConfig(epochs=2, batch_size=64, eval_episodes=2, eval_workers=2)
+TINY = TrainConfig(epochs=2, batch_size=64, eval_episodes=2, eval_workers=2, tensorboard=True)
 
 
 @pytest.fixture(scope="module")
@@ -42,12 +42,11 @@ def test_run_folder_layout_and_metrics(trained_run, door_dataset):
 
 
 def test_resume_continues_the_same_run(trained_run, door_dataset, tmp_path):
-    run = tmp_path / "resumed"
-    train_bc(dataset=door_dataset, out=run, config=TrainConfig(epochs=1, batch_size=64), progress=False)
+    run, logged = tmp_path / "resumed", TrainConfig(epochs=1, batch_size=64, tensorboard=True)
+    train_bc(dataset=door_dataset, out=run, config=logged, progress=False)
     with pytest.raises(CheckpointError, match="already holds a run: pass --resume"):
-        train_bc(dataset=door_dataset, out=run, config=TrainConfig(epochs=1, batch_size=64), progress=False)
-    result = train_bc(dataset=door_dataset, out=run, config=TrainConfig(epochs=3, batch_size=64), resume=True,
-                      progress=False)
+        train_bc(dataset=door_dataset, out=run, config=logged, progress=False)
+    result = train_bc(dataset=door_dataset, out=run, config=replace(logged, epochs=3), resume=True, progress=False)
     assert (result.epochs, result.steps) == (3, 30)
     assert [json.loads(line)["epoch"] for line in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2, 3]
     assert [step for step, _ in tensorboard_scalars(run, "epoch")] == [640, 1280, 1920], "the resumed run's too"
@@ -63,6 +62,10 @@ def test_tensorboard_holds_every_number_of_metrics_jsonl(trained_run):
     assert tensorboard_scalars(trained_run, "success_rate") == [(final["samples"], pytest.approx(final["success_rate"]))]
     assert [value for _, value in tensorboard_scalars(trained_run, "success_ci95_low")] == pytest.approx(
         [final["success_ci95"][0]])
+    (step, video), = tensorboard_images(trained_run, "eval_video")
+    frames = imageio.mimread(video)
+    # The evaluation's first episode (200 steps; the GIF encoder merges identical consecutive frames).
+    assert step == final["samples"] and 150 < len(frames) <= 200 and frames[0].shape == (68, 128, 3)
 
 
 def test_mismatched_dataset_is_refused(trained_run, tmp_path):
@@ -115,6 +118,7 @@ def test_cli_train_eval_video_and_plot(door_dataset, tmp_path, capsys):
     frames = imageio.mimread(video)
     assert len(frames) == 200 and all(frame.shape == frames[0].shape for frame in frames), "one per step of door"
     assert (run / "eval_seed10000_n2.json").is_file()
+    assert not (run / "tensorboard").exists(), "TensorBoard only with --log tensorboard"
     assert main(["eval", str(run), "--episodes", "1", "--video", str(tmp_path / "student.avi")]) == 2
     assert "Unknown video format '.avi': use .mp4 or .gif." in capsys.readouterr().err
     assert main(["plot", str(run)]) == 0

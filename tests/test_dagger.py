@@ -16,7 +16,7 @@ from dexvil.policy import read_run_config
 
 TINY = DaggerConfig(task="door", rounds=3, episodes_per_round=2, epochs_per_round=1, size=32, workers=2,
                     eval_episodes=1, schedule=BetaSchedule(decay=0.5))
-TRAIN = TrainConfig(batch_size=64)
+TRAIN = TrainConfig(batch_size=64, tensorboard=True)
 
 
 def test_beta_schedules():

@@ -7,9 +7,9 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
+from dexvil.errors import WorkerError
 from dexvil.experts import load_expert
 from dexvil.rollout import EnvConfig, run_episodes
-from dexvil.errors import WorkerError
 from dexvil.workers import run_jobs
 
 ENV = EnvConfig(task="door", camera=None).make

@@ -8,6 +8,8 @@ import torch
 
 pytest.importorskip("stable_baselines3")
 
+from tensorboard_events import tensorboard_images, tensorboard_scalars
+
 from dexvil.algos.visual_rl import RLConfig, export_student, train_visual_rl
 from dexvil.cli import main
 from dexvil.policy import StudentPolicy, load_model, read_run_config
@@ -18,7 +20,8 @@ TINY = RLConfig(timesteps=64, envs=1, n_steps=32, batch_size=32, n_epochs=1)
 @pytest.fixture(scope="module")
 def rl_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("rl") / "ppo"
-    result = train_visual_rl(task="door", out=out, size=32, config=TINY, progress=False)
+    config = RLConfig(**{**vars(TINY), "tensorboard": True, "eval_episodes": 1})
+    result = train_visual_rl(task="door", out=out, size=32, config=config, progress=False)
     return out, result
 
 
@@ -27,6 +30,8 @@ def test_ppo_trains_the_students_network_and_writes_a_run(rl_run):
     assert result.epochs == 2 and result.steps == 2
     lines = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert [m["timesteps"] for m in lines] == [32, 64]
+    assert [step for step, _ in tensorboard_scalars(out, "train_loss")] == [32, 64], "against environment steps"
+    assert [step for step, _ in tensorboard_images(out, "eval_video")] == [64], "the final evaluation's episode"
     assert all(np.isfinite(m["train_loss"]) and m["wall_seconds"] >= m["train_seconds"] for m in lines)
     config = read_run_config(out)
     assert config.train["algo"] == "visual-rl" and config.env.camera == "vil_camera" and config.model.dropout == 0

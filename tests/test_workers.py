@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from dexvil.rollout import EnvConfig
 from dexvil.errors import WorkerError
+from dexvil.rollout import EnvConfig
 from dexvil.workers import run_jobs
 
 ENV = EnvConfig(task="door", camera=None).make

@@ -250,7 +250,8 @@ def _train(args: argparse.Namespace) -> int:
                          precision=args.precision, augment=args.augment, sampler=args.sampler,
                          window=args.window, eval_every=args.eval_every,
                          eval_episodes=args.eval_episodes, eval_workers=args.workers, eval_seed=args.eval_seed,
-                         seed=args.seed, max_minutes=args.max_minutes, compile=args.compile)
+                         seed=args.seed, max_minutes=args.max_minutes, compile=args.compile,
+                         tensorboard=args.log == "tensorboard")
     if args.algo == "dagger":
         if not args.task:
             raise ValueError("--algo dagger needs --task (the expert labels the student's states).")
@@ -308,7 +309,7 @@ def _train_visual_rl(args: argparse.Namespace, options) -> int:
     config = RLConfig(timesteps=args.timesteps, envs=args.envs, n_steps=args.n_steps, batch_size=args.batch_size,
                       n_epochs=args.ppo_epochs, lr=args.lr, device=args.device, eval_every=args.eval_every,
                       eval_episodes=args.eval_episodes, eval_workers=args.workers, eval_seed=args.eval_seed,
-                      seed=args.seed, max_minutes=args.max_minutes)
+                      seed=args.seed, max_minutes=args.max_minutes, tensorboard=args.log == "tensorboard")
     result = train_visual_rl(task=args.task, out=Path(args.out), size=args.size, options=options, config=config,
                              resume=args.resume)
     success = "" if result.success_rate is None else f", held-out success {result.success_rate:.2f}"
@@ -490,6 +491,9 @@ def _parser() -> argparse.ArgumentParser:
                        help="flatten: the paper's CNN (default); spatial-softmax: learned keypoints' (x, y) per frame")
     train.add_argument("--keypoints", type=int, default=32, help="spatial-softmax keypoints per frame (default: 32)")
     train.add_argument("--compile", action="store_true", help="torch.compile the network")
+    train.add_argument("--log", choices=("jsonl", "tensorboard"), default="jsonl",
+                       help="jsonl: metrics.jsonl only (default); tensorboard: also its scalars and each evaluation's "
+                            "video in RUN/tensorboard/ (pip install 'dexvil[tensorboard]')")
     train.add_argument("--ddp", type=int, default=1,
                        help="bc: train with G data-parallel processes on this machine (torch DDP: one GPU each, or "
                        "gloo on CPU); --batch-size is the global batch. Under torchrun, leave this out")

@@ -168,11 +168,20 @@ def record_video(
     env_config: EnvConfig, policy: Policy, seeds: Sequence[int], path: Path, *, scale: int = 4,
     third_person: str = "fixed", fps: int = 50,
 ) -> Path:
+    """`video_frames` written as MP4 (or GIF)."""
+    return write_video(path, video_frames(env_config, policy, seeds, scale=scale, third_person=third_person,
+                                          fps=fps), fps=fps)
+
+
+def video_frames(
+    env_config: EnvConfig, policy: Policy, seeds: Sequence[int], *, scale: int = 4, third_person: str = "fixed",
+    fps: int = 50,
+) -> list[np.ndarray]:
     """The student's camera beside a third-person view, episode after episode.
 
     A bar under the frames is green on steps where the goal is achieved and
     turns the episode's verdict colour (green success, red failure) for its last
-    half second.
+    half second (at `fps`).
     """
     env = env_config.make()
     frames: list[np.ndarray] = []
@@ -187,7 +196,7 @@ def record_video(
                 frames.append(np.concatenate([frame, bar], 0))
     finally:
         env.close()
-    return write_video(path, frames, fps=fps)
+    return frames
 
 
 def _episode_views(env, policy: Policy, seed: int, third_person: str, scale: int):

@@ -1,19 +1,28 @@
-"""A run's metrics: one JSON line per record, mirrored as TensorBoard scalars.
+"""A run's metrics: one JSON line per record, optionally mirrored to TensorBoard.
 
 `metrics.jsonl` (one line per epoch or PPO iteration) and `dagger.jsonl` (one
-per round) stay the files dexvil reads back; every numeric value of a record is
-also written under `RUN/tensorboard/` (tag `<prefix><key>`, x-axis `step_key`),
-so `tensorboard --logdir runs/` shows every run, resumed ones included (a
-resumed run appends a new event file beside the old).
+per round) are the files dexvil reads back (plots, resume). With TensorBoard on
+(`--log tensorboard`, the `dexvil[tensorboard]` extra), every numeric value of a
+record is also a scalar under `RUN/tensorboard/` (tag `<prefix><key>`, x-axis
+`step_key`), and each evaluation's video an animated image, so `tensorboard
+--logdir runs/` shows every run, resumed ones included (a resumed run appends a
+new event file beside the old).
 """
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import shutil
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+import imageio.v2 as imageio
+import numpy as np
+
+from dexvil.errors import DexvilError
 
 METRICS = "metrics.jsonl"
 """One record per epoch (BC) or PPO iteration (visual RL)."""
@@ -23,19 +32,20 @@ TENSORBOARD = "tensorboard"
 
 
 class MetricsLog:
-    """Appends records to `RUN/<name>` and their numbers to TensorBoard, durable per record."""
+    """Appends records to `RUN/<name>` (and to TensorBoard when asked), durable per record."""
 
-    def __init__(self, run: Path, name: str = METRICS, step_key: str = "samples", prefix: str = "") -> None:
-        from torch.utils.tensorboard import SummaryWriter  # loads TensorBoard's writer only where a run logs
-
+    def __init__(self, run: Path, name: str = METRICS, step_key: str = "samples", prefix: str = "",
+                 tensorboard: bool = False) -> None:
         self.path = Path(run) / name
         self.step_key = step_key
         self.prefix = prefix
-        self._writer = SummaryWriter(log_dir=str(Path(run) / TENSORBOARD))
+        self._writer = _summary_writer(Path(run) / TENSORBOARD) if tensorboard else None
 
     def append(self, record: dict[str, Any]) -> None:
         with self.path.open("a") as file:
             file.write(json.dumps(record) + "\n")
+        if self._writer is None:
+            return
         step = int(record[self.step_key])
         for key, value in record.items():
             if key != self.step_key and _is_number(value):
@@ -45,8 +55,30 @@ class MetricsLog:
                 self._writer.add_scalar(f"{self.prefix}success_ci95_{bound}", value, step)
         self._writer.flush()
 
+    @property
+    def wants_video(self) -> bool:
+        return self._writer is not None
+
+    def add_video(self, tag: str, frames: Sequence[np.ndarray], step: int, fps: int = 25) -> None:
+        """An evaluation video, as an animated GIF image summary (what TensorBoard's video panel shows).
+
+        Encoded here with imageio rather than `SummaryWriter.add_video`, which needs moviepy 1.x.
+        """
+        if self._writer is None or not len(frames):
+            return
+        from tensorboard.compat.proto.summary_pb2 import Summary
+
+        buffer = io.BytesIO()
+        imageio.mimwrite(buffer, list(frames), format="GIF", duration=1000 / fps, loop=0)
+        height, width = frames[0].shape[:2]
+        image = Summary.Image(height=height, width=width, colorspace=3, encoded_image_string=buffer.getvalue())
+        self._writer.file_writer.add_summary(Summary(value=[Summary.Value(tag=self.prefix + tag, image=image)]),
+                                             step)
+        self._writer.flush()
+
     def close(self) -> None:
-        self._writer.close()
+        if self._writer is not None:
+            self._writer.close()
 
     def __enter__(self) -> MetricsLog:
         return self
@@ -75,3 +107,11 @@ def clear_metrics(run: Path) -> None:
 
 def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _summary_writer(folder: Path) -> Any:
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:  # torch's writer needs the tensorboard package
+        raise DexvilError("--log tensorboard needs TensorBoard: pip install 'dexvil[tensorboard]'.") from None
+    return SummaryWriter(log_dir=str(folder))

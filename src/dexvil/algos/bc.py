@@ -28,7 +28,7 @@ from dexvil.data.dataset import DemoDataset, check_sampler, sample_order
 from dexvil.data.hdf5 import DatasetError, episode_lengths, open_hdf5, read_env_args
 from dexvil.distributed import join_group
 from dexvil.errors import DexvilError
-from dexvil.evaluate import EvalSummary, summarize
+from dexvil.evaluate import EvalSummary, summarize, video_frames
 from dexvil.memory import keep_freed_memory
 from dexvil.metrics import METRICS, MetricsLog, clear_metrics, last_record
 from dexvil.models import ModelConfig, VisuomotorPolicy
@@ -98,6 +98,8 @@ class TrainConfig:
     max_minutes: float | None = None
     """Stop after the epoch that crosses this much training time."""
     compile: bool = False
+    tensorboard: bool = False
+    """Also log to RUN/tensorboard/: metrics.jsonl's scalars and each evaluation's video (one episode)."""
 
 
 @dataclass(frozen=True)
@@ -198,7 +200,7 @@ def train_bc(
 
     epoch, step, train_seconds = trainer["epoch"], trainer["step"], trainer["train_seconds"]
     last: dict = {}
-    log = MetricsLog(out) if group.is_main else None
+    log = MetricsLog(out, tensorboard=config.tensorboard) if group.is_main else None
     try:
         while epoch < config.epochs and not (config.max_minutes and train_seconds >= 60 * config.max_minutes):
             start = clock()
@@ -249,6 +251,9 @@ def train_bc(
                                          config.eval_workers, progress=show)
                 last |= {"success_rate": summary.success_rate, "success_ci95": summary.success_ci95,
                          "eval_episodes": summary.episodes, "eval_seconds": time.perf_counter() - eval_start}
+                if log.wants_video:
+                    log.add_video("eval_video", evaluation_video(model, run_config.env, config.eval_seed),
+                                  last["samples"])
             save_checkpoint(out, model, optimizer, {"epoch": epoch, "step": step, "train_seconds": train_seconds,
                                                     "rng": torch.get_rng_state()})
             log.append(last)
@@ -280,6 +285,11 @@ def evaluate_model(
     results = run_episodes(env, student, range(seed, seed + episodes), workers=workers, progress=progress,
                            description="eval")
     return summarize(results)
+
+
+def evaluation_video(model: VisuomotorPolicy, env: EnvConfig, seed: int) -> list[np.ndarray]:
+    """Frames of the student's episode `seed` (its camera beside a third-person view), for TensorBoard."""
+    return video_frames(env, StudentPolicy(_cpu_copy(model)), [seed], scale=2, fps=25)
 
 
 def _cpu_copy(model: VisuomotorPolicy) -> VisuomotorPolicy:

@@ -151,7 +151,8 @@ def run_dagger(
                   "next_episode": max(finished) + 1, "epochs": result.epochs,
                   "steps": result.steps, "train_loss": result.train_loss, "success_rate": result.success_rate,
                   "success_ci95": result.success_ci95, "wall_seconds": time.perf_counter() - start}
-        with MetricsLog(out, DAGGER_ROUNDS, step_key="trajectories", prefix="dagger/") as log:
+        with MetricsLog(out, DAGGER_ROUNDS, step_key="trajectories", prefix="dagger/",
+                        tensorboard=train.tensorboard) as log:
             log.append(record)
         history.append(json.loads(json.dumps(record)))  # as a resumed run reads it back
         if progress:

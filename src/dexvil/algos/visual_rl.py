@@ -26,7 +26,7 @@ from gymnasium import spaces
 from torch import nn
 from tqdm.auto import tqdm
 
-from dexvil.algos.bc import PolicyOptions, TrainResult, evaluate_model, resolve_device
+from dexvil.algos.bc import PolicyOptions, TrainResult, evaluate_model, evaluation_video, resolve_device
 from dexvil.errors import DexvilError
 from dexvil.memory import keep_freed_memory
 from dexvil.metrics import MetricsLog, clear_metrics
@@ -79,6 +79,8 @@ class RLConfig:
     eval_seed: int = 10000
     seed: int = 0
     max_minutes: float | None = None
+    tensorboard: bool = False
+    """Also log to RUN/tensorboard/: metrics.jsonl's scalars and each evaluation's video (one episode)."""
 
 
 class VisuomotorExtractor(BaseFeaturesExtractor):
@@ -123,7 +125,7 @@ def train_visual_rl(
     last: dict = {}
     bar = tqdm(total=config.timesteps, initial=progress_state["timesteps"], desc=f"PPO {task}", unit="step",
                disable=not progress, dynamic_ncols=True)
-    log = MetricsLog(out)
+    log = MetricsLog(out, tensorboard=config.tensorboard)
     try:
         while progress_state["timesteps"] < config.timesteps and not _out_of_time(progress_state, config):
             start = time.perf_counter()
@@ -146,6 +148,9 @@ def train_visual_rl(
                                          config.eval_workers)
                 last |= {"success_rate": summary.success_rate, "success_ci95": summary.success_ci95,
                          "eval_episodes": summary.episodes}
+                if log.wants_video:
+                    log.add_video("eval_video", evaluation_video(student, run_config.env, config.eval_seed),
+                                  last["samples"])
             progress_state["wall_seconds"] += time.perf_counter() - start
             last["wall_seconds"] = progress_state["wall_seconds"]
             _save(out, ppo, venv, student, progress_state)
