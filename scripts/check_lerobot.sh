@@ -43,9 +43,7 @@ fi
 
 WORK="$(mktemp -d "${TMPDIR:-/tmp}/dexvil-check-lerobot.XXXXXX")"
 trap 'rm -rf "$WORK"' EXIT
-if [ -z "${DEXVIL_EXPERTS_URL+set}" ] && [ -d "$ROOT/../shared/experts/hand_dapg" ]; then
-    export DEXVIL_EXPERTS_URL="$(cd "$ROOT/../shared/experts" && pwd)"
-fi
+# The experts come from their public URLs, or from a local mirror named by DEXVIL_EXPERTS_URL (as for dexvil).
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 # LeRobot reads a local root without the Hub; offline makes sure nothing tries. datasets' cache stays in WORK.
 export HF_HUB_OFFLINE=1 HF_DATASETS_OFFLINE=1 HF_HOME="$WORK/hf"

@@ -60,9 +60,7 @@ if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$WANTED" ]; then
     echo "$WANTED" > "$STAMP"
 fi
 
-if [ -z "${DEXVIL_EXPERTS_URL+set}" ] && [ -d "$ROOT/../shared/experts/hand_dapg" ]; then
-    export DEXVIL_EXPERTS_URL="$(cd "$ROOT/../shared/experts" && pwd)"
-fi
+# The experts come from their public URLs, or from a local mirror named by DEXVIL_EXPERTS_URL (as for dexvil).
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 
 echo "== collecting $EPISODES door episodes at 64×64, action noise $ACTION_NOISE, into $OUT/door.hdf5" \
