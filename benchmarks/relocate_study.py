@@ -21,7 +21,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
-from dexvil.algos.dagger import BetaSchedule, DaggerConfig, run_dagger
+from dexvil.algos.beta import BetaSchedule
+from dexvil.algos.dagger import DaggerConfig, run_dagger
 
 PAPER = PolicyOptions(camera="vil_camera")
 VARIANTS: dict[str, tuple[PolicyOptions, str]] = {

@@ -9,7 +9,8 @@ import pytest
 from tensorboard_events import tensorboard_scalars
 
 from dexvil.algos.bc import TrainConfig, train_bc
-from dexvil.algos.dagger import BetaSchedule, DaggerConfig, run_dagger
+from dexvil.algos.beta import BetaSchedule
+from dexvil.algos.dagger import DaggerConfig, run_dagger
 from dexvil.cli import main
 from dexvil.experts import load_expert
 from dexvil.policy import read_run_config

@@ -241,7 +241,8 @@ def _dataset_export(args: argparse.Namespace) -> int:
 
 def _train(args: argparse.Namespace) -> int:
     from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
-    from dexvil.algos.dagger import BetaSchedule, DaggerConfig, run_dagger
+    from dexvil.algos.beta import BetaSchedule
+    from dexvil.algos.dagger import DaggerConfig, run_dagger
 
     options = PolicyOptions(camera=args.camera, frames=args.frames, fusion=args.fusion, touch=not args.no_touch,
                             proprio=not args.no_proprio, loss=args.loss, encoder=args.encoder,

@@ -21,7 +21,8 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
-from dexvil.algos.dagger import BetaSchedule, DaggerConfig, run_dagger
+from dexvil.algos.beta import BetaSchedule
+from dexvil.algos.dagger import DaggerConfig, run_dagger
 from dexvil.errors import DexvilError
 from dexvil.experiments import (
     BUDGETS,
