@@ -72,10 +72,9 @@ def main() -> None:
         schedule = BetaSchedule(beta0=1.0, decay=args.beta_decay)  # round 0 is the adopted BC run
         config = DaggerConfig(task="relocate", rounds=args.rounds + 1, episodes_per_round=args.episodes_per_round,
                               epochs_per_round=args.epochs_per_round, schedule=schedule, workers=args.workers,
-                              eval_episodes=args.eval_episodes)
-        history = run_dagger(config=config, out=args.out / name, options=options,
-                             train=TrainConfig(augment=augment), init_dataset=args.dataset,
-                             init_checkpoint=args.out / args.dagger_from)
+                              eval_episodes=args.eval_episodes, init_dataset=str(args.dataset),
+                              init_checkpoint=str(args.out / args.dagger_from))
+        history = run_dagger(config=config, out=args.out / name, options=options, train=TrainConfig(augment=augment))
         results[name] = {"algo": "dagger", "rounds": history, "success_rate": history[-1]["success_rate"],
                          "ci95": history[-1]["success_ci95"], "wall_seconds": time.perf_counter() - start}
         results_path.write_text(json.dumps(results, indent=2) + "\n")

@@ -80,7 +80,9 @@ def test_workers_default_to_the_machines_cores(capsys):
 
     parser = _parser()
     for argv in (["eval", "run"], ["collect", "--task", "door", "--episodes", "1", "--out", "x"],
-                 ["render", "--dataset", "a", "--out", "b", "--camera", "fixed"], ["train", "--out", "r"], ["demo"],
+                 ["render", "--dataset", "a", "--out", "b", "--camera", "fixed"], ["train", "bc", "--out", "r"],
+                 ["train", "dagger", "--task", "door", "--out", "r"], ["train", "visual-rl", "--task", "door", "--out", "r"],
+                 ["demo"],
                  ["experts", "eval", "--task", "door"]):
         assert parser.parse_args(argv).workers == available_cores(), argv
         assert parser.parse_args([*argv, "--workers", "auto"]).workers == available_cores()

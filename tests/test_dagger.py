@@ -2,6 +2,7 @@
 
 import json
 import shutil
+from dataclasses import replace
 
 import h5py
 import numpy as np
@@ -81,7 +82,7 @@ def test_init_dataset_is_round_zero(door_dataset, tmp_path, capsys):
     assert main(["train", "--algo", "dagger", "--task", "door", "--init-dataset", str(door_dataset), "--out", str(out),
                  "--rounds", "2", "--episodes-per-round", "1", "--epochs-per-round", "1", "--batch-size", "64",
                  "--eval-episodes", "1", "--workers", "1", "--camera", "fixed"]) == 0
-    assert "2 DAgger rounds, 4 trajectories" in capsys.readouterr().out
+    assert "2 rounds, 4 trajectories" in capsys.readouterr().out
     assert read_run_config(out).env.camera == "fixed", "the student learns from, and rolls out with, --camera"
     with h5py.File(out / "data.hdf5") as file:
         added = file["data/demo_3"]
@@ -89,7 +90,7 @@ def test_init_dataset_is_round_zero(door_dataset, tmp_path, capsys):
         assert added["obs/fixed_image"].shape == (200, 32, 32, 3), "new rounds record every camera of the dataset"
     assert main(["train", "--algo", "dagger", "--task", "door", "--init-dataset", str(door_dataset), "--camera",
                  "close", "--out", str(tmp_path / "other")]) == 2
-    assert "--camera close is not in --init-dataset, which has vil_camera, fixed" in capsys.readouterr().err
+    assert "The dataset has no 'close' images: it holds vil_camera, fixed" in capsys.readouterr().err
     assert main(["train", "--algo", "dagger", "--out", str(out)]) == 2
     assert "--algo dagger needs --task" in capsys.readouterr().err
 
@@ -98,15 +99,15 @@ def test_init_checkpoint_is_round_zeros_student(door_dataset, tmp_path):
     bc_run = tmp_path / "bc"
     train_bc(dataset=door_dataset, out=bc_run, config=TrainConfig(epochs=1, batch_size=64), progress=False)
     out = tmp_path / "dagger"
-    config = DaggerConfig(task="door", rounds=2, episodes_per_round=1, epochs_per_round=1, workers=1, eval_episodes=1)
-    history = run_dagger(config=config, out=out, train=TRAIN, init_dataset=door_dataset, init_checkpoint=bc_run,
-                         progress=False)
+    config = DaggerConfig(task="door", rounds=2, episodes_per_round=1, epochs_per_round=1, workers=1, eval_episodes=1,
+                          init_dataset=str(door_dataset), init_checkpoint=str(bc_run))
+    history = run_dagger(config=config, out=out, train=TRAIN, progress=False)
     assert [(r["round"], r["epochs"], r["trajectories"]) for r in history] == [(0, 1, 3), (1, 2, 4)]
     assert history[0]["next_episode"] == 3 and history[1]["next_episode"] == 4
     assert history[0]["success_rate"] is not None, "round 0 evaluates the adopted student"
     assert (bc_run / "checkpoint" / "model.safetensors").is_file(), "the BC run itself is left as it was"
     with pytest.raises(ValueError, match="needs --init-dataset"):
-        run_dagger(config=config, out=tmp_path / "other", init_checkpoint=bc_run, progress=False)
+        run_dagger(config=replace(config, init_dataset=None), out=tmp_path / "other", progress=False)
 
 
 def test_a_run_killed_during_a_rounds_rollouts_resumes_that_round(dagger_run, tmp_path):

@@ -85,7 +85,7 @@ def test_spatial_softmax_finds_a_peak():
 @pytest.mark.parametrize("fusion", ["late", "early"])
 def test_spatial_softmax_policy_shapes(fusion):
     config = ModelConfig(image_size=64, proprio_dim=59, touch_dim=21, action_dim=28, fusion=fusion,
-                         encoder="spatial-softmax", keypoints=16)
+                         encoder="spatial-softmax", encoder_options={"keypoints": 16})
     model = VisuomotorPolicy(config)
     assert model(*_inputs(2, 3, 64)).shape == (2, 28)
     assert sum(isinstance(m, torch.nn.MaxPool2d) for m in model.encoder) == 2
@@ -96,7 +96,7 @@ def test_spatial_softmax_policy_learns_where_a_small_dot_is():
     """What relocate needs: regress the position of a 2-px object from pixels."""
     generator = torch.Generator().manual_seed(0)
     config = ModelConfig(image_size=32, proprio_dim=1, touch_dim=1, action_dim=2, frames=1, use_proprio=False,
-                         use_touch=False, encoder="spatial-softmax", keypoints=8, loss="mse")
+                         use_touch=False, encoder="spatial-softmax", encoder_options={"keypoints": 8}, loss="mse")
     torch.manual_seed(0)
     model = VisuomotorPolicy(config)
     optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)

@@ -34,7 +34,7 @@ def test_ppo_trains_the_students_network_and_writes_a_run(rl_run):
     assert [step for step, _ in tensorboard_images(out, "eval_video")] == [64], "the final evaluation's episode"
     assert all(np.isfinite(m["train_loss"]) and m["wall_seconds"] >= m["train_seconds"] for m in lines)
     config = read_run_config(out)
-    assert config.train["algo"] == "visual-rl" and config.env.camera == "vil_camera" and config.model.dropout == 0
+    assert config.algo == "visual-rl" and config.env.camera == "vil_camera" and config.model.dropout == 0
     _, model = load_model(out)
     assert model.features[2].in_features == 3 * 32 * 4 * 4, "the paper's network, as for BC"
 

@@ -14,7 +14,8 @@ import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
-from dexvil.errors import DexvilError
+from dexvil.cli_args import worker_count
+from dexvil.errors import ConfigError, DexvilError
 from dexvil.experts.manifest import DEFAULT_VARIANT, VARIANTS
 from dexvil.tasks import TASKS
 from dexvil.workers import EXECUTOR_VARIABLE, EXECUTORS, available_cores
@@ -24,7 +25,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (0 ok, 2 bad input, 130 interrupted)."""
     parser = _parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = parser.parse_args(argv)
+    try:
+        argv = _named_algorithm(argv)
+        args = parser.parse_args(argv)
+        if getattr(args, "config", None):
+            parser.algorithm_parsers[args.algorithm].set_defaults(**_config_defaults(args.config, args.algorithm))
+            args = parser.parse_args(argv)
+    except DexvilError as error:
+        print(f"dexvil: error: {error}", file=sys.stderr)
+        return 2
     args.argv = argv
     if not hasattr(args, "handler"):
         parser.print_help()
@@ -36,9 +45,61 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt as interrupt:
         print(f"dexvil: {interrupt or 'interrupted.'}", file=sys.stderr)
         return 130
-    except (DexvilError, ValueError, OSError) as error:
+    except DexvilError as error:
         print(f"dexvil: error: {error}", file=sys.stderr)
         return 2
+
+
+_GLOBAL_VALUES = ("--gl", "--executor", "--ray-address")
+
+
+def _named_algorithm(argv: list[str]) -> list[str]:
+    """`train --algo NAME …` (deprecated) or `train …` without an algorithm, as `train NAME …`.
+
+    Without one, the algorithm is --config's run's, else bc (the old default).
+    """
+    position = 0
+    while position < len(argv) and argv[position].startswith("-"):
+        position += 2 if argv[position] in _GLOBAL_VALUES else 1
+    if position >= len(argv) or argv[position] != "train":
+        return argv
+    head, rest = argv[: position + 1], argv[position + 1 :]
+    if rest and not rest[0].startswith("-"):
+        return argv  # `train NAME …`
+    if any(arg == "--algo" or arg.startswith("--algo=") for arg in rest):
+        value = next((arg.split("=", 1)[1] for arg in rest if arg.startswith("--algo=")), None)
+        if value is None:
+            index = rest.index("--algo")
+            value = rest[index + 1] if index + 1 < len(rest) else ""
+            rest = rest[:index] + rest[index + 2 :]
+        else:
+            rest = [arg for arg in rest if not arg.startswith("--algo=")]
+        print(f"dexvil: --algo is deprecated and will be removed in the next release: write `dexvil train {value} …`.",
+              file=sys.stderr)
+        return [*head, value, *rest]
+    if rest and rest[0] in ("-h", "--help"):
+        return argv
+    config = next((rest[i + 1] for i, arg in enumerate(rest[:-1]) if arg == "--config"), None)
+    return [*head, _stored_algorithm(Path(config)) if config else "bc", *rest]
+
+
+def _stored_algorithm(path: Path) -> str:
+    from dexvil.config import read_run_config
+
+    return read_run_config(path.parent if path.name == "config.json" else path).algo
+
+
+def _config_defaults(path: Path, algorithm: str) -> dict:
+    """The flag values of a stored run (RUN or RUN/config.json): its algorithm's, student's and trainer's."""
+    from dexvil.algos import algorithm_options, trainer_options
+    from dexvil.cli_args import flag_values
+    from dexvil.config import read_run_config
+
+    run = read_run_config(path.parent if path.name == "config.json" else path)
+    if run.algo != algorithm:
+        raise ConfigError(f"{path} is a {run.algo} run, not {algorithm}: run `dexvil train {run.algo} --config {path}`.")
+    return {**flag_values(algorithm_options(run)), **flag_values(run.options()), **dict(run.model.encoder_options),
+            **flag_values(trainer_options(run))}
 
 
 @contextlib.contextmanager
@@ -240,53 +301,52 @@ def _dataset_export(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
-    from dexvil.algos.beta import BetaSchedule
-    from dexvil.algos.dagger import DaggerConfig, run_dagger
+    from dexvil.algos import train_run
 
-    options = PolicyOptions(camera=args.camera, frames=args.frames, fusion=args.fusion, touch=not args.no_touch,
-                            proprio=not args.no_proprio, loss=args.loss, encoder=args.encoder,
-                            keypoints=args.keypoints)
-    config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, device=args.device,
-                         precision=args.precision, augment=args.augment, sampler=args.sampler,
-                         window=args.window, eval_every=args.eval_every,
-                         eval_episodes=args.eval_episodes, eval_workers=args.workers, eval_seed=args.eval_seed,
-                         seed=args.seed, max_minutes=args.max_minutes, compile=args.compile,
-                         tensorboard=args.log == "tensorboard")
-    if args.algo == "dagger":
-        if not args.task:
-            raise ValueError("--algo dagger needs --task (the expert labels the student's states).")
-        dagger = DaggerConfig(
-            task=args.task, rounds=args.rounds, episodes_per_round=args.episodes_per_round,
-            epochs_per_round=args.epochs_per_round, first_epochs=args.first_epochs,
-            schedule=BetaSchedule(beta0=args.beta0, decay=args.beta_decay, kind=args.beta_schedule),
-            size=args.size, camera=args.camera or "vil_camera", workers=args.workers, seed=args.seed,
-            eval_episodes=args.eval_episodes or 50, eval_seed=args.eval_seed)
-        history = run_dagger(config=dagger, out=Path(args.out), options=options, train=config,
-                             init_dataset=Path(args.init_dataset) if args.init_dataset else None,
-                             init_checkpoint=Path(args.init_checkpoint) if args.init_checkpoint else None)
-        last = history[-1]
-        print(f"{args.out}: {len(history)} DAgger rounds, {last['trajectories']} trajectories, "
-              f"student success {last['success_rate']:.2f} after the last round")
-        return 0
-    if args.algo == "visual-rl":
-        return _train_visual_rl(args, options)
+    run = _run_config(args)
     if args.ddp > 1 and "WORLD_SIZE" not in os.environ:
         from dexvil.distributed import launch
 
-        if args.algo != "bc":
-            raise ValueError("--ddp trains BC runs; DAgger and visual RL run in one training process.")
-        if args.batch_size % args.ddp:
-            raise ValueError(f"--batch-size {args.batch_size} must be a multiple of the {args.ddp} DDP processes.")
+        if run.train["batch_size"] % args.ddp:
+            raise ConfigError(f"--batch-size {run.train['batch_size']} must be a multiple of the {args.ddp} DDP "
+                              "processes.")
         return launch(main, _without_option(args.argv, "--ddp"), args.ddp)
-    if not args.dataset:
-        raise ValueError("--algo bc needs --dataset (collect one with `dexvil collect`).")
-    result = train_bc(dataset=Path(args.dataset), out=Path(args.out), options=options, config=config,
-                      resume=args.resume)
-    success = "" if result.success_rate is None else f", held-out success {result.success_rate:.2f}"
-    print(f"{result.run}: {result.epochs} epochs, {result.steps} steps in {result.train_seconds:.0f} s of training, "
-          f"train loss {result.train_loss:.3f}{success}")
+    result = train_run(run, Path(args.out), resume=args.resume)
+    print(f"{result.run}: {result.describe()}")
     return 0
+
+
+def _run_config(args: argparse.Namespace):
+    """The composed run config of `dexvil train ALGORITHM`'s flags (on top of --config's, when given)."""
+    from dexvil.algos import ALGORITHMS, compose
+    from dexvil.cli_args import build
+    from dexvil.config import PolicyOptions
+    from dexvil.encoders import ENCODERS
+
+    algorithm = ALGORITHMS.get(args.algorithm)
+    encoder = ENCODERS.get(args.encoder)
+    options = {name: getattr(args, name) for name in _field_names(encoder.options) if hasattr(args, name)}
+    stray = sorted(name for name in _encoder_option_names() if hasattr(args, name) and name not in options)
+    if stray:
+        raise ConfigError(f"--{stray[0].replace('_', '-')} is not an option of the {args.encoder} encoder.")
+    try:
+        return compose(algorithm.name, build(algorithm.config, args),
+                       build(PolicyOptions, args, overrides={"encoder_options": options}),
+                       build(algorithm.trainer, args))
+    except argparse.ArgumentTypeError as error:
+        raise ConfigError(f"dexvil train {algorithm.name}: {error}.") from None
+
+
+def _field_names(cls: type) -> list[str]:
+    from dataclasses import fields
+
+    return [field.name for field in fields(cls)]
+
+
+def _encoder_option_names() -> set[str]:
+    from dexvil.encoders import ENCODERS
+
+    return {name for encoder in ENCODERS for name in _field_names(ENCODERS.get(encoder).options)}
 
 
 def _without_option(argv: list[str], option: str) -> list[str]:
@@ -300,22 +360,6 @@ def _without_option(argv: list[str], option: str) -> list[str]:
         elif not arg.startswith(option + "="):
             kept.append(arg)
     return kept
-
-
-def _train_visual_rl(args: argparse.Namespace, options) -> int:
-    from dexvil.algos.visual_rl import RLConfig, train_visual_rl
-
-    if not args.task:
-        raise ValueError("--algo visual-rl needs --task.")
-    config = RLConfig(timesteps=args.timesteps, envs=args.envs, n_steps=args.n_steps, batch_size=args.batch_size,
-                      n_epochs=args.ppo_epochs, lr=args.lr, device=args.device, eval_every=args.eval_every,
-                      eval_episodes=args.eval_episodes, eval_workers=args.workers, eval_seed=args.eval_seed,
-                      seed=args.seed, max_minutes=args.max_minutes, tensorboard=args.log == "tensorboard")
-    result = train_visual_rl(task=args.task, out=Path(args.out), size=args.size, options=options, config=config,
-                             resume=args.resume)
-    success = "" if result.success_rate is None else f", held-out success {result.success_rate:.2f}"
-    print(f"{result.run}: {result.epochs} PPO iterations in {result.train_seconds:.0f} s{success}")
-    return 0
 
 
 def _reproduce(args: argparse.Namespace) -> int:
@@ -453,71 +497,7 @@ def _parser() -> argparse.ArgumentParser:
     _camera_argument(export, "camera to export (repeatable; default: all cameras of the dataset)")
     export.set_defaults(handler=_dataset_export)
 
-    train = commands.add_parser("train", help="train a visuomotor policy: behaviour cloning, DAgger or visual RL")
-    train.add_argument("--algo", default="bc", choices=("bc", "dagger", "visual-rl"),
-                       help="bc: on --dataset; dagger: rounds of β-mixture rollouts labelled by the expert; "
-                       "visual-rl: PPO on the task's shaped reward (needs dexvil[rl])")
-    train.add_argument("--dataset", help="HDF5 dataset of demonstrations (bc)")
-    train.add_argument("--out", required=True, help="run folder: config.json, metrics.jsonl, checkpoint/")
-    train.add_argument("--resume", action="store_true",
-                       help="bc, visual-rl: continue the run in --out from its last checkpoint (dagger always resumes)")
-    train.add_argument("--epochs", type=int, default=20, help="bc: passes over the training split (default: 20)")
-    train.add_argument("--batch-size", type=int, default=128, help="samples per gradient step (default: 128)")
-    train.add_argument("--lr", type=float, default=3e-4, help="Adam learning rate (default: 3e-4)")
-    train.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"), help="default: cuda if present")
-    train.add_argument("--precision", default="auto", choices=("auto", "fp32", "bf16"),
-                       help="auto: bf16 autocast on CUDA, fp32 on CPU (bf16 is slow on CPUs without AMX)")
-    train.add_argument("--augment", default="none", choices=("none", "shift"),
-                       help="shift: random ±4 px image shifts (DrQ); default none, as in the paper")
-    train.add_argument("--sampler", default="windows", choices=("windows", "iid"),
-                       help="windows: batches of runs of --window consecutive steps, each distinct frame encoded once "
-                       "(default, ~3× faster with late fusion); iid: independent samples")
-    train.add_argument("--window", type=int, default=16,
-                       help="steps per run of the windows sampler, at most the shortest episode (default: 16)")
-    train.add_argument("--eval-every", type=int, default=0, help="roll the student out every E epochs (0: at the end)")
-    train.add_argument("--eval-episodes", type=int, default=0, help="held-out episodes per evaluation (0: none)")
-    train.add_argument("--eval-seed", type=int, default=10000, help="first evaluation seed (default: 10000)")
-    _workers_argument(train, "worker processes for evaluation and DAgger rollouts")
-    train.add_argument("--seed", type=int, default=0, help="seed of initialisation and batch order")
-    train.add_argument("--max-minutes", type=float, help="stop after the epoch that crosses this training time")
-    train.add_argument("--camera", help="dataset camera to learn from (default: its first)")
-    train.add_argument("--frames", type=int, default=3, help="frames in the stack (default: 3)")
-    train.add_argument("--fusion", default="late", choices=("late", "early"),
-                       help="late: shared CNN per frame (default); early: frames stacked as channels")
-    train.add_argument("--no-touch", action="store_true", help="do not feed the 21 touch sensors")
-    train.add_argument("--no-proprio", action="store_true", help="do not feed proprioception")
-    train.add_argument("--loss", default="nll", choices=("nll", "mse"),
-                       help="nll: Gaussian NLL with learned log-std (the authors'); mse")
-    train.add_argument("--encoder", default="flatten", choices=("flatten", "spatial-softmax"),
-                       help="flatten: the paper's CNN (default); spatial-softmax: learned keypoints' (x, y) per frame")
-    train.add_argument("--keypoints", type=int, default=32, help="spatial-softmax keypoints per frame (default: 32)")
-    train.add_argument("--compile", action="store_true", help="torch.compile the network")
-    train.add_argument("--log", choices=("jsonl", "tensorboard"), default="jsonl",
-                       help="jsonl: metrics.jsonl only (default); tensorboard: also its scalars and each evaluation's "
-                            "video in RUN/tensorboard/ (pip install 'dexvil[tensorboard]')")
-    train.add_argument("--ddp", type=int, default=1,
-                       help="bc: train with G data-parallel processes on this machine (torch DDP: one GPU each, or "
-                       "gloo on CPU); --batch-size is the global batch. Under torchrun, leave this out")
-    train.add_argument("--task", choices=list(TASKS), help="dagger, visual-rl: the task (bc reads it from --dataset)")
-    train.add_argument("--size", type=int, default=128,
-                       help="dagger, visual-rl: camera frame size of new rollouts (default: 128)")
-    dagger = train.add_argument_group("DAgger (--algo dagger)")
-    dagger.add_argument("--rounds", type=int, default=10, help="rounds, round 0 included (default: 10)")
-    dagger.add_argument("--episodes-per-round", type=int, default=50, help="new trajectories per round (default: 50)")
-    dagger.add_argument("--epochs-per-round", type=int, default=10, help="training epochs per round (default: 10)")
-    dagger.add_argument("--first-epochs", type=int, help="epochs of round 0 (default: --epochs-per-round)")
-    dagger.add_argument("--beta0", type=float, default=1.0, help="β of round 0: P(expert acts) per step (default: 1)")
-    dagger.add_argument("--beta-decay", type=float, default=0.2, help="β ← decay·β each round (default: 0.2)")
-    dagger.add_argument("--beta-schedule", default="exponential", choices=("exponential", "linear"),
-                        help="exponential: β0·decay^k (default); linear: β0 − decay·k; 0 below 0.01")
-    dagger.add_argument("--init-dataset", help="use this dataset as round 0 instead of collecting expert data")
-    dagger.add_argument("--init-checkpoint", help="a BC run trained on --init-dataset: round 0's student")
-    rl = train.add_argument_group("visual RL (--algo visual-rl; --batch-size, --lr, --eval-every count PPO iterations)")
-    rl.add_argument("--timesteps", type=int, default=200_000, help="env steps in all (default: 200000)")
-    rl.add_argument("--envs", type=int, default=2, help="parallel environments (default: 2)")
-    rl.add_argument("--n-steps", type=int, default=512, help="env steps per environment and iteration (default: 512)")
-    rl.add_argument("--ppo-epochs", type=int, default=5, help="passes over each rollout (default: 5)")
-    train.set_defaults(handler=_train)
+    parser.algorithm_parsers = _train_parser(commands)
 
     evaluate_run = commands.add_parser("eval", help="success rate of a trained run on held-out seeds")
     evaluate_run.add_argument("run", help="run folder from `dexvil train`")
@@ -568,6 +548,40 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _train_parser(commands: argparse._SubParsersAction) -> dict[str, argparse.ArgumentParser]:
+    """`dexvil train ALGORITHM`: one subcommand per registered algorithm, flags built from its dataclasses."""
+    from dexvil.algos import ALGORITHMS
+    from dexvil.cli_args import add_flags
+    from dexvil.config import PolicyOptions
+    from dexvil.encoders import ENCODERS
+
+    train = commands.add_parser("train", help="train a visuomotor policy: " + ", ".join(ALGORITHMS.names()),
+                                description="Train a visuomotor policy. `dexvil train ALGORITHM --help` lists its "
+                                "flags; `--config RUN/config.json` repeats a run (flags given override it).")
+    algorithms = train.add_subparsers(title="algorithms", metavar="ALGORITHM", dest="algorithm")
+    parsers = {}
+    for name in ALGORITHMS:
+        algorithm = ALGORITHMS.get(name)
+        parser = algorithms.add_parser(name, help=algorithm.summary, description=algorithm.summary)
+        parser.add_argument("--out", required=True, help="run folder: config.json, metrics.jsonl, checkpoint/")
+        parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+        parser.add_argument("--config", type=Path, help="a run's config.json: its settings are the defaults")
+        if name == "bc":
+            parser.add_argument("--ddp", type=int, default=1,
+                                help="train with G data-parallel processes on this machine (torch DDP: one GPU each, "
+                                "or gloo on CPU); --batch-size is the global batch. Under torchrun, leave this out")
+        taken = add_flags(parser.add_argument_group(f"{name} options"), algorithm.config)
+        add_flags(parser.add_argument_group("student (what it sees, how it is built)"), PolicyOptions, taken=taken)
+        encoder_group = parser.add_argument_group("encoder options (each applies to its own encoder)")
+        for encoder in ENCODERS:
+            add_flags(encoder_group, ENCODERS.get(encoder).options, taken=taken, suppress_default=True)
+        add_flags(parser.add_argument_group(f"trainer ({algorithm.trainer.__name__})"), algorithm.trainer,
+                  skip=algorithm.unused, taken=taken)
+        parser.set_defaults(handler=_train, ddp=1)
+        parsers[name] = parser
+    return parsers
+
+
 def _camera_argument(parser: argparse.ArgumentParser, text: str, required: bool = False) -> None:
     parser.add_argument("--camera", action="append", required=required, help=text)
 
@@ -582,20 +596,8 @@ def _image_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _workers_argument(parser: argparse.ArgumentParser, text: str) -> None:
-    parser.add_argument("--workers", type=_worker_count, default="auto",
+    parser.add_argument("--workers", type=worker_count, default="auto",
                         help=f"{text}: a number, or auto for this machine's cores (default: auto, {available_cores()} here)")
-
-
-def _worker_count(value: str) -> int:
-    if value == "auto":
-        return available_cores()
-    try:
-        count = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of workers or auto, got {value!r}") from None
-    if count < 1:
-        raise argparse.ArgumentTypeError(f"workers must be at least 1, got {count}")
-    return count
 
 
 def _variant_argument(parser: argparse.ArgumentParser) -> None:

@@ -15,6 +15,7 @@ from tqdm import tqdm
 
 from dexvil.data.hdf5 import DemoWriter
 from dexvil.env import check_camera
+from dexvil.errors import ConfigError
 from dexvil.experts import DEFAULT_VARIANT, load_expert
 from dexvil.recording import RecordSpec, record_episode
 from dexvil.rollout import EnvConfig
@@ -122,10 +123,10 @@ def collect(config: CollectConfig, *, progress: bool = True) -> CollectReport:
 def _check(config: CollectConfig) -> None:
     spec = get_task(config.task)
     if config.episodes < 1:
-        raise ValueError(f"Collect at least 1 episode, got {config.episodes}.")
+        raise ConfigError(f"Collect at least 1 episode, got {config.episodes}.")
     if not config.cameras:
-        raise ValueError("Name at least one camera to record.")
+        raise ConfigError("Name at least one camera to record.")
     for camera in config.cameras:
         check_camera(spec, camera)
     if config.action_noise < 0:
-        raise ValueError(f"Action noise is a standard deviation (>= 0), got {config.action_noise}.")
+        raise ConfigError(f"Action noise is a standard deviation (>= 0), got {config.action_noise}.")

@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from dexvil.errors import ConfigError
 from dexvil.render import QUALITIES, create_renderer
 from dexvil.tasks import PALM_SITE, TOUCH_SENSOR_PREFIX, SeeThroughCamera, TaskSpec, get_task
 
@@ -184,7 +185,7 @@ class VisualHandEnv(gymnasium.Env):
         """Restore a state from `get_sim_state` (then `render_frame` shows it)."""
         sim_state = np.asarray(sim_state, np.float64)
         if sim_state.shape != (self.sim_state_size,):
-            raise ValueError(
+            raise ConfigError(
                 f"A {self.task.name} sim state has {self.sim_state_size} values, got shape {sim_state.shape}."
             )
         offset = self._physics_size
@@ -267,7 +268,7 @@ def _model_field(model: mujoco.MjModel, kind: str, name: str, attribute: str) ->
 def check_camera(spec: TaskSpec, camera: str) -> None:
     """A clear error, listing the valid ones, for a camera the task does not have."""
     if camera not in spec.cameras:
-        raise ValueError(
+        raise ConfigError(
             f"Unknown camera {camera!r} for task {spec.name!r}: choose one of {', '.join(spec.cameras)}."
         )
 
@@ -285,17 +286,17 @@ def _check_arguments(
     if camera is not None:
         check_camera(spec, camera)
     if size < MIN_SIZE:
-        raise ValueError(f"Image size must be at least {MIN_SIZE} pixels, got {size}.")
+        raise ConfigError(f"Image size must be at least {MIN_SIZE} pixels, got {size}.")
     if frames < 1:
-        raise ValueError(f"The frame stack needs at least 1 frame, got frames={frames}.")
+        raise ConfigError(f"The frame stack needs at least 1 frame, got frames={frames}.")
     if touch not in TOUCH_MODES:
-        raise ValueError(f"Unknown touch mode {touch!r}: choose one of {', '.join(TOUCH_MODES)}.")
+        raise ConfigError(f"Unknown touch mode {touch!r}: choose one of {', '.join(TOUCH_MODES)}.")
     if quality not in QUALITIES:
-        raise ValueError(f"Unknown render quality {quality!r}: choose one of {', '.join(QUALITIES)}.")
+        raise ConfigError(f"Unknown render quality {quality!r}: choose one of {', '.join(QUALITIES)}.")
     if horizon is not None and horizon < 1:
-        raise ValueError(f"The horizon must be at least 1 step, got {horizon}.")
+        raise ConfigError(f"The horizon must be at least 1 step, got {horizon}.")
     if render_mode not in (None, "rgb_array"):
-        raise ValueError(f"Unknown render mode {render_mode!r}: only 'rgb_array' is supported.")
+        raise ConfigError(f"Unknown render mode {render_mode!r}: only 'rgb_array' is supported.")
 
 
 def _check_touch_sensors(model: mujoco.MjModel, spec: TaskSpec) -> None:

@@ -1,8 +1,15 @@
-"""dexvil's own error types: each carries one sentence naming the problem and the fix."""
+"""dexvil's own error types: each carries one sentence naming the problem and the fix.
+
+The CLI prints these as one line (exit 2). Anything else that escapes is a bug and keeps its traceback.
+"""
 
 
 class DexvilError(Exception):
     """Base of the errors the CLI reports as one line, without a traceback."""
+
+
+class ConfigError(DexvilError, ValueError):
+    """An option, name or combination of settings that cannot work (a ValueError to library callers)."""
 
 
 class WorkerError(DexvilError):

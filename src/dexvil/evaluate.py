@@ -13,7 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from dexvil.rollout import EnvConfig, EpisodeResult, Policy, run_episode, run_episodes
+from dexvil.config import EnvConfig
+from dexvil.errors import ConfigError
+from dexvil.rollout import EpisodeResult, Policy, run_episode, run_episodes
 from dexvil.video import write_video
 
 
@@ -81,6 +83,22 @@ def evaluate_policy(
     return summarize(results), results
 
 
+def evaluate_student(model: Any, env_config: EnvConfig, episodes: int, seed: int, workers: int,
+                     progress: bool = False) -> EvalSummary:
+    """A network being trained (any registered model type), acting with its mean action, on held-out seeds."""
+    from dexvil.policy import StudentPolicy
+
+    return evaluate_policy(env_config, StudentPolicy.snapshot(model), episodes, seed=seed, workers=workers,
+                           progress=progress)[0]
+
+
+def student_video(model: Any, env_config: EnvConfig, seed: int) -> list[np.ndarray]:
+    """Frames of the network's episode `seed` (its camera beside a third-person view), for TensorBoard."""
+    from dexvil.policy import StudentPolicy
+
+    return video_frames(env_config, StudentPolicy.snapshot(model), [seed], scale=2, fps=25)
+
+
 class _Onboard:
     """Any policy as dexvil's rollouts call it: a callable or an object with `act` (and maybe `reset`),
     shown the env's observation only (the expert's compact state is left out unless `see_state`)."""
@@ -129,7 +147,7 @@ def evaluate(
         try:
             pickle.dumps(onboard)
         except (pickle.PicklingError, AttributeError, TypeError) as error:
-            raise ValueError(f"The policy cannot be sent to worker processes ({error}): define it at module level "
+            raise ConfigError(f"The policy cannot be sent to worker processes ({error}): define it at module level "
                              "(not a lambda or a local function), or evaluate with workers=1.") from None
     env = EnvConfig(task=task, **env_options)
     summary, results = evaluate_policy(env, onboard, episodes, seed=seed, workers=workers, progress=progress)

@@ -10,6 +10,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from dexvil.errors import ConfigError
 from dexvil.tasks import get_task
 
 EXPERIMENTS = ("fig4", "fig5", "table1")
@@ -114,7 +115,7 @@ class RunSpec:
 def plan(experiment: str, tasks: tuple[str, ...], seeds: int, rl_seeds: int | None = None) -> list[RunSpec]:
     """The runs of `experiment` (table1 is pen only); visual RL with `rl_seeds` seeds (default: `seeds`)."""
     if experiment not in EXPERIMENTS:
-        raise ValueError(f"Unknown experiment {experiment!r}: choose one of {', '.join(EXPERIMENTS)}.")
+        raise ConfigError(f"Unknown experiment {experiment!r}: choose one of {', '.join(EXPERIMENTS)}.")
     for task in tasks:
         get_task(task)
     if experiment == "fig4":

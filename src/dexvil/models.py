@@ -11,61 +11,16 @@ acting uses the mean. Normalisation statistics live in the module as buffers.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from typing import Any
 
 import torch
 from torch import nn
 
-FUSIONS = ("late", "early")
-ENCODERS = ("flatten", "spatial-softmax")
-LOSSES = ("nll", "mse")
+from dexvil.config import ModelConfig
+from dexvil.encoders import ENCODERS
+
 _SPATIAL_POOLS = 2  # the keypoint encoder keeps a 1/4-resolution map (the flatten encoder pools to 1/8)
 _STD_FLOOR = 1e-3  # dataset std below this (a joint that never moves) is treated as this
-
-
-@dataclass(frozen=True)
-class ModelConfig:
-    """Shapes and options of a `VisuomotorPolicy` (stored in a checkpoint's config.json)."""
-
-    image_size: int
-    proprio_dim: int
-    touch_dim: int
-    action_dim: int
-    frames: int = 3
-    fusion: str = "late"
-    """late: one shared CNN per frame, features concatenated; early: frames stacked as channels."""
-    use_proprio: bool = True
-    use_touch: bool = True
-    channels: tuple[int, ...] = (16, 32, 32, 32)
-    """3×3 convolutions, each with batch-norm and ReLU, max-pooled after all but the last."""
-    batch_norm: bool = True
-    """The paper's; False: without it (a network whose training step does not depend on how a batch is split)."""
-    feature_dim: int = 200
-    hidden_dim: int = 128
-    """Width of the fused layer is hidden_dim + the proprio and touch sizes (the authors' 128 + p)."""
-    dropout: float = 0.2
-    """Before the feature layer of the flatten encoder (keypoint coordinates are not dropped)."""
-    loss: str = "nll"
-    encoder: str = "flatten"
-    """flatten: the paper's; spatial-softmax: `keypoints` expected (x, y) positions per frame."""
-    keypoints: int = 32
-
-    def __post_init__(self) -> None:
-        if self.fusion not in FUSIONS:
-            raise ValueError(f"Unknown fusion {self.fusion!r}: choose one of {', '.join(FUSIONS)}.")
-        if self.encoder not in ENCODERS:
-            raise ValueError(f"Unknown encoder {self.encoder!r}: choose one of {', '.join(ENCODERS)}.")
-        if self.loss not in LOSSES:
-            raise ValueError(f"Unknown loss {self.loss!r}: choose one of {', '.join(LOSSES)}.")
-        if self.frames < 1:
-            raise ValueError(f"The policy needs at least 1 frame, got frames={self.frames}.")
-
-    def as_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, values: dict) -> ModelConfig:
-        return cls(**{**values, "channels": tuple(values["channels"])})
 
 
 def conv_encoder(in_channels: int, channels: tuple[int, ...], pools: int, batch_norm: bool = True) -> nn.Sequential:
@@ -96,6 +51,21 @@ class SpatialSoftmax(nn.Module):
         return (weights @ self.grid).flatten(1)
 
 
+def flatten_encoder(in_channels: int, image_size: int, channels: tuple[int, ...], batch_norm: bool,
+                    options: Any) -> nn.Sequential:
+    """The paper's CNN: its last feature map, pooled to 1/8 of the image, is flattened by the policy."""
+    return conv_encoder(in_channels, channels, len(channels) - 1, batch_norm)
+
+
+def spatial_softmax_encoder(in_channels: int, image_size: int, channels: tuple[int, ...], batch_norm: bool,
+                            options: Any) -> nn.Sequential:
+    """The same convolutions pooled twice, then `options.keypoints` learned (x, y) positions."""
+    encoder = conv_encoder(in_channels, channels, _SPATIAL_POOLS, batch_norm)
+    side = image_size >> _SPATIAL_POOLS  # 3×3 convolutions keep the size; each 2×2 pool halves it (floored)
+    encoder.append(SpatialSoftmax(channels[-1], options.keypoints, side, side))
+    return encoder
+
+
 class VisuomotorPolicy(nn.Module):
     """rgb (B, K, H, W, 3) uint8 + proprio + touch → normalised action mean (B, A)."""
 
@@ -103,17 +73,13 @@ class VisuomotorPolicy(nn.Module):
         super().__init__()
         self.config = config
         frames_in = 1 if config.fusion == "late" else config.frames
-        keypoint_encoder = config.encoder == "spatial-softmax"
-        pools = _SPATIAL_POOLS if keypoint_encoder else len(config.channels) - 1
-        self.encoder = conv_encoder(3 * frames_in, config.channels, pools, config.batch_norm)
+        encoder = ENCODERS.get(config.encoder)
+        self.encoder = encoder.make(3 * frames_in, config.image_size, config.channels, config.batch_norm,
+                                    config.encoder_options)
         with torch.no_grad():
             probe = torch.zeros(1, 3 * frames_in, config.image_size, config.image_size)
-            _, maps, height, width = self.encoder(probe).shape
-        if keypoint_encoder:
-            self.encoder.append(SpatialSoftmax(maps, config.keypoints, height, width))
-            per_pass, dropout = 2 * config.keypoints, nn.Identity()
-        else:
-            per_pass, dropout = maps * height * width, nn.Dropout(config.dropout)
+            per_pass = self.encoder(probe).flatten(1).shape[1]
+        dropout = nn.Dropout(config.dropout) if encoder.dropout else nn.Identity()
         flat = per_pass * (config.frames if config.fusion == "late" else 1)
         self.features = nn.Sequential(nn.Flatten(), dropout, nn.Linear(flat, config.feature_dim), nn.Tanh())
         side = config.proprio_dim * config.use_proprio + config.touch_dim * config.use_touch

@@ -1,4 +1,4 @@
-"""`StudentPolicy` (a trained `VisuomotorPolicy` that acts in a `VisualHandEnv`) and run checkpoints.
+"""`StudentPolicy` (a trained network that acts in a `VisualHandEnv`) and run checkpoints.
 
 A run folder holds `config.json` (model, observation and training settings, and
 the dataset's env_args), `metrics.jsonl`, and `checkpoint/` with
@@ -9,10 +9,10 @@ written beside the old one and swapped in, so an interruption leaves one intact.
 
 from __future__ import annotations
 
-import json
+import importlib
+import itertools
 import shutil
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -22,62 +22,25 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
-from dexvil.errors import DexvilError
-from dexvil.models import ModelConfig, VisuomotorPolicy
-from dexvil.rollout import EnvConfig
+from dexvil.config import MODELS, CheckpointError, RunConfig, read_run_config
+from dexvil.encoders import ENCODERS
+from dexvil.models import VisuomotorPolicy
 
 CHECKPOINT = "checkpoint"
-RUN_FORMAT = "dexvil-run-v1"
 
 
-class CheckpointError(DexvilError):
-    """A run folder is missing, incomplete, or does not fit what it is used with."""
+def save_checkpoint(run: Path, model: torch.nn.Module, optimizer: torch.optim.Optimizer | None, trainer: dict) -> None:
+    """Write checkpoint/ (model, optimizer, trainer state) atomically enough: build, then swap.
 
-
-@dataclass(frozen=True)
-class RunConfig:
-    """What a run was trained on and with (config.json)."""
-
-    model: ModelConfig
-    env: EnvConfig
-    """How to make the env the student acts in (task, camera, size, frames, touch)."""
-    dataset_env_args: dict
-    train: dict
-
-    def as_dict(self) -> dict:
-        return {"format": RUN_FORMAT, "model": self.model.as_dict(), "env": vars(self.env),
-                "dataset_env_args": self.dataset_env_args, "train": self.train}
-
-    @classmethod
-    def from_dict(cls, values: dict) -> RunConfig:
-        return cls(model=ModelConfig.from_dict(values["model"]), env=EnvConfig(**values["env"]),
-                   dataset_env_args=values["dataset_env_args"], train=values["train"])
-
-
-def write_run_config(run: Path, config: RunConfig) -> None:
-    run.mkdir(parents=True, exist_ok=True)
-    (run / "config.json").write_text(json.dumps(config.as_dict(), indent=2) + "\n")
-
-
-def read_run_config(run: Path) -> RunConfig:
-    path = Path(run) / "config.json"
-    if not path.is_file():
-        raise CheckpointError(f"{run} is not a dexvil run: it has no config.json (train one with `dexvil train`).")
-    values = json.loads(path.read_text())
-    if values.get("format") != RUN_FORMAT:
-        raise CheckpointError(f"{path} is not a {RUN_FORMAT} run config.")
-    return RunConfig.from_dict(values)
-
-
-def save_checkpoint(run: Path, model: VisuomotorPolicy, optimizer: torch.optim.Optimizer, trainer: dict) -> None:
-    """Write checkpoint/ (model, optimizer, trainer state) atomically enough: build, then swap."""
+    `optimizer` None (a model fitted in closed form) stores an empty optimizer state.
+    """
     run = Path(run)
     fresh, final, old = run / f".{CHECKPOINT}.new", run / CHECKPOINT, run / f".{CHECKPOINT}.old"
     shutil.rmtree(fresh, ignore_errors=True)
     fresh.mkdir(parents=True)
     save_file({k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()},
               str(fresh / "model.safetensors"))
-    torch.save(optimizer.state_dict(), fresh / "optimizer.pt")
+    torch.save({} if optimizer is None else optimizer.state_dict(), fresh / "optimizer.pt")
     torch.save(trainer, fresh / "trainer.pt")
     shutil.rmtree(old, ignore_errors=True)
     if final.exists():
@@ -103,9 +66,15 @@ def checkpoint_dir(run: Path) -> Path:
     raise CheckpointError(f"{run} has no checkpoint yet: train it (or it was interrupted before its first epoch).")
 
 
-def load_model(run: Path, device: str | torch.device = "cpu") -> tuple[RunConfig, VisuomotorPolicy]:
+def build_model(config: Any) -> torch.nn.Module:
+    """A fresh network of the registered model type that `config` belongs to."""
+    return MODELS.get(config.type).build(config)
+
+
+def load_model(run: Path, device: str | torch.device = "cpu") -> tuple[RunConfig, torch.nn.Module]:
+    """The run's config and its latest checkpoint's network (of the model type its config.json names)."""
     config = read_run_config(run)
-    model = VisuomotorPolicy(config.model)
+    model = build_model(config.model)
     path = checkpoint_dir(run) / "model.safetensors"
     try:
         weights = load_file(str(path))
@@ -129,6 +98,9 @@ def load_training_state(run: Path) -> tuple[dict, dict]:
 class StudentPolicy:
     """Acts with the model's mean action on env observations (CPU inference, one thread in workers).
 
+    Any registered model type acts through `model(rgb, proprio, touch)` (normalised action means of a batch
+    of frame stacks) and `model.unnormalise_action`.
+
     With late fusion, `act` encodes only the newest frame of each observation: it
     keeps the features of the last frames it saw and reuses them when they are
     the observation's older frames (compared pixel for pixel, so a reset or a new
@@ -139,16 +111,23 @@ class StudentPolicy:
     same in an env that reports raw touch values (DAgger's recorder).
     """
 
-    def __init__(self, model: VisuomotorPolicy, cache_frames: bool = True) -> None:
+    def __init__(self, model: torch.nn.Module, cache_frames: bool = True) -> None:
         self.model = model.eval()
-        self.device = next(model.parameters()).device
-        self.cache_frames = cache_frames and model.config.fusion == "late"
+        self.device = next(itertools.chain(model.parameters(), model.buffers()), torch.zeros(())).device
+        self.cache_frames = cache_frames and isinstance(model, VisuomotorPolicy) and model.config.fusion == "late"
         self._encoder = _fold_batch_norm(model.encoder) if self.cache_frames else None
         self.reset()
 
     @classmethod
     def load(cls, run: Path) -> StudentPolicy:
         return cls(load_model(run)[1])
+
+    @classmethod
+    def snapshot(cls, model: torch.nn.Module) -> StudentPolicy:
+        """A student acting with a CPU fp32 copy of `model`'s current weights (training may go on)."""
+        copy = build_model(model.config)
+        copy.load_state_dict({k: v.detach().float().cpu() for k, v in model.state_dict().items()})
+        return cls(copy)
 
     def reset(self) -> None:
         """Forget the cached frames (a new episode)."""
@@ -198,21 +177,38 @@ class StudentPolicy:
     # Sent to worker processes as config + arrays (no pickled modules).
     def __getstate__(self) -> dict[str, Any]:
         state = {k: v.detach().cpu().numpy() for k, v in self.model.state_dict().items()}
-        return {"config": self.model.config.as_dict(), "state": state, "cache_frames": self.cache_frames}
+        config = self.model.config
+        return {"type": config.type, "config": config.as_dict(), "state": state, "cache_frames": self.cache_frames,
+                "imports": _defining_modules(self.model)}
 
     def __setstate__(self, values: dict[str, Any]) -> None:
         torch.set_num_threads(1)  # one process per worker: threads would only contend
-        model = VisuomotorPolicy(ModelConfig.from_dict(values["config"]))
+        for module in values["imports"]:
+            importlib.import_module(module)  # registers plug-in model types and encoders in a fresh worker
+        model = build_model(MODELS.get(values["type"]).config.from_dict(values["config"]))
         model.load_state_dict({k: torch.from_numpy(v) for k, v in values["state"].items()})
         self.__init__(model, values["cache_frames"])
 
 
-def _fold_batch_norm(encoder: torch.nn.Sequential) -> torch.nn.Sequential:
-    """A copy of the encoder with each batch-norm folded into the convolution before it.
+def _defining_modules(model: torch.nn.Module) -> list[str]:
+    """The modules a worker imports so that its registries know `model`'s type and encoder (plug-ins too)."""
+    modules = {type(model).__module__, type(model.config).__module__}
+    encoder = getattr(model.config, "encoder", None)
+    if encoder is not None:
+        build = ENCODERS.get(encoder).build
+        modules.add(build.partition(":")[0] if isinstance(build, str) else build.__module__)
+    return sorted(module for module in modules if module != "__main__")
+
+
+def _fold_batch_norm(encoder: torch.nn.Module) -> torch.nn.Module:
+    """A copy of a sequential encoder with each batch-norm folded into the convolution before it
+    (another encoder module is used as it is).
 
     In eval mode the outputs are the same (to float rounding); acting skips four
     batch-norm passes per frame (~7% of a step at 64², bench_train.py).
     """
+    if not isinstance(encoder, torch.nn.Sequential):
+        return encoder.eval()
     layers: list[torch.nn.Module] = []
     for layer in encoder:
         if isinstance(layer, torch.nn.BatchNorm2d) and layers and isinstance(layers[-1], torch.nn.Conv2d):

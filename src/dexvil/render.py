@@ -11,7 +11,7 @@ import sys
 from collections.abc import MutableMapping
 from typing import TYPE_CHECKING
 
-from dexvil.errors import DexvilError
+from dexvil.errors import ConfigError, DexvilError
 
 if TYPE_CHECKING:
     import mujoco
@@ -58,7 +58,7 @@ def create_renderer(model: mujoco.MjModel, size: int, quality: str = "fast") -> 
     import mujoco
 
     if quality not in QUALITIES:
-        raise ValueError(f"Unknown render quality {quality!r}: choose one of {', '.join(QUALITIES)}.")
+        raise ConfigError(f"Unknown render quality {quality!r}: choose one of {', '.join(QUALITIES)}.")
     if quality == "fast":
         model.vis.quality.offsamples = 0
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, size)

@@ -23,6 +23,7 @@ from dexvil.data.hdf5 import (
     read_episode,
 )
 from dexvil.env import VisualHandEnv, check_camera
+from dexvil.errors import ConfigError
 from dexvil.rollout import EnvConfig
 from dexvil.tasks import get_task
 from dexvil.workers import report_above, run_jobs
@@ -66,7 +67,7 @@ def rerender(
     """Write `out`: `dataset` with images of `cameras` at `size`; returns the demos written now."""
     dataset, out = Path(dataset), Path(out)
     if dataset.resolve() == out.resolve():
-        raise ValueError("Re-render into a new file: --out must differ from --dataset.")
+        raise ConfigError("Re-render into a new file: --out must differ from --dataset.")
     with open_hdf5(dataset) as source:
         env_args = read_env_args(source)
         demos = completed_demos(source)

@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 from tqdm import tqdm
 
-from dexvil.env import VisualHandEnv, make_env
+from dexvil.config import EnvConfig
+from dexvil.env import VisualHandEnv
 from dexvil.workers import report_above, run_jobs
 
 
@@ -29,23 +30,6 @@ class Policy(Protocol):
     def reset(self) -> None: ...
 
     def act(self, obs: Mapping[str, np.ndarray]) -> np.ndarray: ...
-
-
-@dataclass(frozen=True)
-class EnvConfig:
-    """The arguments of `make_env`, as a value that can be sent to workers."""
-
-    task: str
-    camera: str | None = "vil_camera"
-    size: int = 128
-    frames: int = 3
-    touch: str = "binary"
-    proprio: bool = True
-    quality: str = "fast"
-    horizon: int | None = None
-
-    def make(self) -> VisualHandEnv:
-        return make_env(**asdict(self))
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from dexvil.errors import ConfigError
+
 TOUCH_SENSOR_PREFIX = "ST_Tch_"
 PALM_SITE = "S_grasp"
 
@@ -161,4 +163,4 @@ def get_task(name: str) -> TaskSpec:
     try:
         return TASKS[name]
     except KeyError:
-        raise ValueError(f"Unknown task {name!r}: choose one of {', '.join(TASKS)}.") from None
+        raise ConfigError(f"Unknown task {name!r}: choose one of {', '.join(TASKS)}.") from None

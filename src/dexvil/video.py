@@ -8,6 +8,8 @@ from pathlib import Path
 import imageio.v2 as imageio
 import numpy as np
 
+from dexvil.errors import ConfigError
+
 
 def write_video(path: Path, frames: Sequence[np.ndarray], fps: int = 50) -> Path:
     """Write (H, W, 3) uint8 frames; the format follows the suffix (.mp4 or .gif)."""
@@ -23,5 +25,5 @@ def write_video(path: Path, frames: Sequence[np.ndarray], fps: int = 50) -> Path
             for frame in frames:
                 writer.append_data(np.asarray(frame, np.uint8))
     else:
-        raise ValueError(f"Unknown video format {path.suffix!r}: use .mp4 or .gif.")
+        raise ConfigError(f"Unknown video format {path.suffix!r}: use .mp4 or .gif.")
     return path

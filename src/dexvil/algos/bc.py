@@ -16,7 +16,7 @@ import contextlib
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -24,27 +24,27 @@ import torch
 from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
-from dexvil.data.dataset import DemoDataset, check_sampler, sample_order
-from dexvil.data.hdf5 import DatasetError, episode_lengths, open_hdf5, read_env_args
-from dexvil.distributed import join_group
-from dexvil.errors import DexvilError
-from dexvil.evaluate import EvalSummary, summarize, video_frames
-from dexvil.memory import keep_freed_memory
-from dexvil.metrics import METRICS, MetricsLog, clear_metrics, last_record
-from dexvil.models import ModelConfig, VisuomotorPolicy
-from dexvil.policy import (
+from dexvil.algos import TrainResult, algorithm_options
+from dexvil.algos.configs import BCConfig
+from dexvil.config import (
     CheckpointError,
+    PolicyOptions,
     RunConfig,
-    StudentPolicy,
-    has_checkpoint,
-    load_model,
-    load_training_state,
+    TrainConfig,
+    compose_run_config,
+    from_fields,
     read_run_config,
-    save_checkpoint,
     write_run_config,
 )
-from dexvil.rollout import EnvConfig, run_episodes
-from dexvil.tasks import get_task
+from dexvil.data.dataset import DemoDataset, check_sampler, sample_order
+from dexvil.data.hdf5 import DatasetError, episode_lengths, open_hdf5, read_env_args
+from dexvil.devices import resolve_device
+from dexvil.distributed import join_group
+from dexvil.errors import ConfigError, DexvilError
+from dexvil.evaluate import evaluate_student, student_video
+from dexvil.memory import keep_freed_memory
+from dexvil.metrics import METRICS, MetricsLog, clear_metrics, last_record
+from dexvil.policy import build_model, has_checkpoint, load_model, load_training_state, save_checkpoint
 from dexvil.workers import available_cores
 
 AUGMENTATIONS = ("none", "shift")
@@ -53,75 +53,6 @@ PRECISIONS = ("auto", "fp32", "bf16")
 
 class TrainingDiverged(DexvilError):
     """The loss stopped being finite."""
-
-
-@dataclass(frozen=True)
-class PolicyOptions:
-    """What the student sees and how it is built (the CLI's model flags)."""
-
-    camera: str | None = None
-    """Dataset camera to learn from (default: its first)."""
-    frames: int = 3
-    fusion: str = "late"
-    touch: bool = True
-    proprio: bool = True
-    loss: str = "nll"
-    encoder: str = "flatten"
-    """flatten: the paper's CNN head; spatial-softmax: learned keypoints (see `models`)."""
-    keypoints: int = 32
-    dropout: float = 0.2
-    """Before the feature layer of the flatten encoder (the paper's 0.2)."""
-    batch_norm: bool = True
-    """Batch-norm after each convolution (the paper's)."""
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    epochs: int = 20
-    batch_size: int = 128
-    lr: float = 3e-4
-    device: str = "auto"
-    precision: str = "auto"
-    """auto: bf16 autocast on CUDA, fp32 on CPU (bf16 is 8× slower on CPUs without AMX/AVX512-BF16)."""
-    augment: str = "none"
-    """shift: random ±4 px shifts of each sample's frames (DrQ); off by default, as in the paper."""
-    sampler: str = "windows"
-    """windows: batches of runs of `window` consecutive steps, each frame encoded once; iid: independent samples."""
-    window: int = 16
-    """Steps per run of the windows sampler (at most the dataset's shortest episode)."""
-    eval_every: int = 0
-    """Roll out the student every this many epochs (0: only after the last)."""
-    eval_episodes: int = 0
-    eval_workers: int = 1
-    eval_seed: int = 10000
-    seed: int = 0
-    max_minutes: float | None = None
-    """Stop after the epoch that crosses this much training time."""
-    compile: bool = False
-    tensorboard: bool = False
-    """Also log to RUN/tensorboard/: metrics.jsonl's scalars and each evaluation's video (one episode)."""
-
-
-@dataclass(frozen=True)
-class TrainResult:
-    run: Path
-    epochs: int
-    steps: int
-    train_loss: float | None
-    valid_loss: float | None
-    success_rate: float | None
-    """Held-out success after the last epoch, when evaluated."""
-    success_ci95: tuple[float, float] | None
-    eval_episodes: int
-    train_seconds: float
-
-
-def resolve_device(device: str) -> torch.device:
-    if device == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if device == "cuda" and not torch.cuda.is_available():
-        raise ValueError("--device cuda was asked for, but PyTorch sees no CUDA GPU here: use --device cpu or auto.")
-    return torch.device(device)
 
 
 def random_shift(frames: torch.Tensor, groups: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
@@ -143,8 +74,8 @@ def train_bc(
     *,
     dataset: Path,
     out: Path,
-    options: PolicyOptions = PolicyOptions(),
-    config: TrainConfig = TrainConfig(),
+    options: PolicyOptions | None = None,
+    config: TrainConfig | None = None,
     resume: bool = False,
     progress: bool = True,
     on_epoch: Callable[[dict], None] | None = None,
@@ -152,9 +83,34 @@ def train_bc(
 ) -> TrainResult:
     """Train (or resume) a BC run in `out` on `dataset`; returns the final metrics.
 
-    `on_epoch` receives each epoch's metrics (on rank 0); `clock` (seconds) measures training time, which
+    `options` (what the student sees) and `config` (the trainer) default to the paper's. `on_epoch`
+    receives each epoch's metrics (on rank 0); `clock` (seconds) measures training time, which
     `max_minutes` bounds.
     """
+    options, config = options or PolicyOptions(), config or TrainConfig()
+    with open_hdf5(Path(dataset)) as file:
+        env_args = read_env_args(file)
+    run = compose_run_config("bc", BCConfig(dataset=str(dataset)), options, config, env_args)
+    return fit(run, Path(dataset), out, resume=resume, progress=progress, on_epoch=on_epoch, clock=clock)
+
+
+def train(run: RunConfig, out: Path, *, resume: bool = False, progress: bool = True) -> TrainResult:
+    """The registered `bc` algorithm: `run` composed from a `BCConfig` and a `TrainConfig`."""
+    return fit(run, Path(algorithm_options(run).dataset), out, resume=resume, progress=progress)
+
+
+def fit(
+    run: RunConfig,
+    dataset: Path,
+    out: Path,
+    *,
+    resume: bool = False,
+    progress: bool = True,
+    on_epoch: Callable[[dict], None] | None = None,
+    clock: Callable[[], float] = time.perf_counter,
+) -> TrainResult:
+    """Behaviour cloning of `run`'s student on `dataset` (BC, and every DAgger round), written to `out`."""
+    config = from_fields(TrainConfig, run.train)
     _check(config)
     out = Path(out)
     device = resolve_device(config.device)
@@ -162,20 +118,19 @@ def train_bc(
     if group.world > 1 and device.type == "cuda":
         device = torch.device("cuda", group.local_rank)
     if config.batch_size % group.world:
-        raise ValueError(f"--batch-size {config.batch_size} must be a multiple of the {group.world} DDP processes.")
+        raise ConfigError(f"--batch-size {config.batch_size} must be a multiple of the {group.world} DDP processes.")
     if device.type == "cpu":
         torch.set_num_threads(max(1, available_cores() // group.world))
         keep_freed_memory()  # no page faults for every step's activations: 1.25× (64²) to 1.76× (128²) faster
     with open_hdf5(dataset) as file:
-        env_args = read_env_args(file)
         check_sampler(config.sampler, config.window, episode_lengths(file, "train"), dataset)
-    run_config = _run_config(out, env_args, options, config, resume) if group.is_main else None
+    run_config = _checked_run_config(out, run, resume) if group.is_main else None
     if group.is_main and not resume:
         write_run_config(out, run_config)
         clear_metrics(out)
     group.barrier()  # the other ranks read the run config rank 0 checked and wrote
     if run_config is None:
-        run_config = replace(read_run_config(out), train=asdict(config))
+        run_config = replace(read_run_config(out), train=run.train)
     train_data = DemoDataset(dataset, frames=run_config.model.frames, split="train", camera=run_config.env.camera,
                              touch=run_config.env.touch, device=device)
     valid_data = _optional_split(dataset, run_config, device)
@@ -185,7 +140,7 @@ def train_bc(
         _, model = load_model(out, device)
         optimizer_state, trainer = load_training_state(out)
     else:  # a new run, or one interrupted before its first checkpoint: start at epoch 0
-        model = VisuomotorPolicy(run_config.model).to(device)
+        model = build_model(run_config.model).to(device)
         model.set_stats(train_data.stats)
         optimizer_state, trainer = None, {"epoch": 0, "step": 0, "train_seconds": 0.0}
     model = model.to(memory_format=torch.channels_last)
@@ -247,12 +202,12 @@ def train_bc(
             last["valid_loss"] = _valid_loss(model, valid_data, config, autocast)
             if config.eval_episodes and ((config.eval_every and epoch % config.eval_every == 0) or final):
                 eval_start = time.perf_counter()
-                summary = evaluate_model(model, run_config.env, config.eval_episodes, config.eval_seed,
-                                         config.eval_workers, progress=show)
+                summary = evaluate_student(model, run_config.env, config.eval_episodes, config.eval_seed,
+                                           config.eval_workers, progress=show)
                 last |= {"success_rate": summary.success_rate, "success_ci95": summary.success_ci95,
                          "eval_episodes": summary.episodes, "eval_seconds": time.perf_counter() - eval_start}
                 if log.wants_video:
-                    log.add_video("eval_video", evaluation_video(model, run_config.env, config.eval_seed),
+                    log.add_video("eval_video", student_video(model, run_config.env, config.eval_seed),
                                   last["samples"])
             save_checkpoint(out, model, optimizer, {"epoch": epoch, "step": step, "train_seconds": train_seconds,
                                                     "rng": torch.get_rng_state()})
@@ -277,29 +232,8 @@ def train_bc(
                        train_seconds=train_seconds)
 
 
-def evaluate_model(
-    model: VisuomotorPolicy, env: EnvConfig, episodes: int, seed: int, workers: int, progress: bool = False
-) -> EvalSummary:
-    """The student (its mean action) on held-out seeds seed … seed+episodes-1."""
-    student = StudentPolicy(_cpu_copy(model))
-    results = run_episodes(env, student, range(seed, seed + episodes), workers=workers, progress=progress,
-                           description="eval")
-    return summarize(results)
-
-
-def evaluation_video(model: VisuomotorPolicy, env: EnvConfig, seed: int) -> list[np.ndarray]:
-    """Frames of the student's episode `seed` (its camera beside a third-person view), for TensorBoard."""
-    return video_frames(env, StudentPolicy(_cpu_copy(model)), [seed], scale=2, fps=25)
-
-
-def _cpu_copy(model: VisuomotorPolicy) -> VisuomotorPolicy:
-    copy = VisuomotorPolicy(model.config)
-    copy.load_state_dict({k: v.detach().float().cpu() for k, v in model.state_dict().items()})
-    return copy
-
-
 @torch.no_grad()
-def _valid_loss(model: VisuomotorPolicy, data: DemoDataset | None, config: TrainConfig, autocast) -> float | None:
+def _valid_loss(model: torch.nn.Module, data: DemoDataset | None, config: TrainConfig, autocast) -> float | None:
     if data is None:
         return None
     model.eval()
@@ -322,29 +256,19 @@ def _optional_split(dataset: Path, run_config: RunConfig, device: torch.device) 
         return None  # fewer than 10 episodes: no validation split
 
 
-def _run_config(out: Path, env_args: dict, options: PolicyOptions, config: TrainConfig, resume: bool) -> RunConfig:
+def _checked_run_config(out: Path, run: RunConfig, resume: bool) -> RunConfig:
+    """`run` for a new run folder; for a resumed one, the folder's own config with `run`'s trainer settings."""
     if resume:
         existing = read_run_config(out)
-        if existing.dataset_env_args != env_args:
+        if existing.dataset_env_args != run.dataset_env_args:
             raise CheckpointError(
-                f"{out} was trained on a dataset with {existing.dataset_env_args}, but this one has {env_args}: "
-                "resume with the run's own dataset, or train a new run."
+                f"{out} was trained on a dataset with {existing.dataset_env_args}, but this one has "
+                f"{run.dataset_env_args}: resume with the run's own dataset, or train a new run."
             )
-        return replace(existing, train=asdict(config))
+        return replace(existing, train=run.train)
     if (out / "config.json").exists():
         raise CheckpointError(f"{out} already holds a run: pass --resume to continue it, or choose another --out.")
-    camera = options.camera or env_args["cameras"][0]
-    if camera not in env_args["cameras"]:
-        raise DatasetError(f"The dataset has no {camera!r} images: it holds {', '.join(env_args['cameras'])}.")
-    spec = get_task(env_args["task"])
-    model = ModelConfig(image_size=env_args["size"], proprio_dim=spec.proprio_dim, touch_dim=len(spec.touch_sensors),
-                        action_dim=spec.action_dim, frames=options.frames, fusion=options.fusion,
-                        use_proprio=options.proprio, use_touch=options.touch, loss=options.loss,
-                        encoder=options.encoder, keypoints=options.keypoints, dropout=options.dropout,
-                        batch_norm=options.batch_norm)
-    env = EnvConfig(task=spec.name, camera=camera, size=env_args["size"], frames=options.frames,
-                    touch="binary" if options.touch else "off", quality=env_args["quality"])
-    return RunConfig(model=model, env=env, dataset_env_args=env_args, train=asdict(config))
+    return run
 
 
 def _autocast(device: torch.device, precision: str):
@@ -365,8 +289,8 @@ def _describe(metrics: dict, epochs: int) -> str:
 
 def _check(config: TrainConfig) -> None:
     if config.augment not in AUGMENTATIONS:
-        raise ValueError(f"Unknown augmentation {config.augment!r}: choose one of {', '.join(AUGMENTATIONS)}.")
+        raise ConfigError(f"Unknown augmentation {config.augment!r}: choose one of {', '.join(AUGMENTATIONS)}.")
     if config.precision not in PRECISIONS:
-        raise ValueError(f"Unknown precision {config.precision!r}: choose one of {', '.join(PRECISIONS)}.")
+        raise ConfigError(f"Unknown precision {config.precision!r}: choose one of {', '.join(PRECISIONS)}.")
     if config.epochs < 1 or config.batch_size < 1 or not config.lr > 0:
-        raise ValueError("epochs and batch size must be at least 1, and the learning rate positive.")
+        raise ConfigError("epochs and batch size must be at least 1, and the learning rate positive.")

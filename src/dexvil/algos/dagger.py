@@ -13,14 +13,16 @@ from __future__ import annotations
 import json
 import shutil
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 from tqdm import tqdm
 
-from dexvil.algos.bc import PolicyOptions, TrainConfig, TrainResult, evaluate_model, train_bc
-from dexvil.algos.beta import BetaSchedule
+from dexvil.algos import TrainResult, algorithm_options, trainer_options
+from dexvil.algos.bc import fit
+from dexvil.algos.configs import DaggerConfig
 from dexvil.collect import CollectConfig
+from dexvil.config import PolicyOptions, RunConfig, TrainConfig, compose_run_config
 from dexvil.data.hdf5 import (
     DemoWriter,
     completed_demos,
@@ -29,6 +31,8 @@ from dexvil.data.hdf5 import (
     read_env_args,
     rejected_episodes,
 )
+from dexvil.errors import ConfigError
+from dexvil.evaluate import evaluate_student
 from dexvil.experts import load_expert
 from dexvil.metrics import DAGGER_ROUNDS, METRICS, TENSORBOARD, MetricsLog, last_record, read_metrics
 from dexvil.policy import (
@@ -45,22 +49,15 @@ from dexvil.rollout import EnvConfig
 from dexvil.workers import report_above, run_jobs
 
 
-@dataclass(frozen=True)
-class DaggerConfig:
-    task: str
-    rounds: int = 10
-    episodes_per_round: int = 50
-    epochs_per_round: int = 10
-    first_epochs: int | None = None
-    """Epochs of round 0 (BC on the expert data); default: epochs_per_round."""
-    schedule: BetaSchedule = BetaSchedule()
-    size: int = 128
-    camera: str = "vil_camera"
-    workers: int = 1
-    seed: int = 0
-    eval_episodes: int = 50
-    eval_seed: int = 10000
-    variant: str = "hand_dapg"
+def train(run: RunConfig, out: Path, *, resume: bool = False, progress: bool = True) -> TrainResult:
+    """The registered `dagger` algorithm (always resumes what `out` holds)."""
+    options = algorithm_options(run)
+    history = run_dagger(config=options, out=out, options=run.options(), train=trainer_options(run), progress=progress)
+    last = history[-1]
+    return TrainResult(run=Path(out), epochs=last["epochs"], steps=last["steps"], train_loss=last["train_loss"],
+                       valid_loss=None, success_rate=last["success_rate"], success_ci95=last["success_ci95"],
+                       eval_episodes=options.eval_episodes, train_seconds=last["wall_seconds"],
+                       rounds=len(history), trajectories=last["trajectories"])
 
 
 def run_dagger(
@@ -69,18 +66,18 @@ def run_dagger(
     out: Path,
     options: PolicyOptions | None = None,
     train: TrainConfig | None = None,
-    init_dataset: Path | None = None,
-    init_checkpoint: Path | None = None,
     progress: bool = True,
 ) -> list[dict]:
     """Run (or resume) DAgger in `out`; returns one metrics dict per round.
 
     `options` (what the student sees) and `train` (optimiser, device, batch size;
-    its epochs are set per round) default to the paper's. `init_dataset` is round
-    0's data instead of fresh expert rollouts; `init_checkpoint`, a BC run trained
+    its epochs are set per round) default to the paper's. `config.init_dataset` is round
+    0's data instead of fresh expert rollouts; `config.init_checkpoint`, a BC run trained
     on it, is round 0's student (evaluated, not retrained).
     """
     options, train = options or PolicyOptions(), train or TrainConfig()
+    init_dataset = Path(config.init_dataset) if config.init_dataset else None
+    init_checkpoint = Path(config.init_checkpoint) if config.init_checkpoint else None
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if init_checkpoint is not None:
@@ -92,11 +89,11 @@ def run_dagger(
         with open_hdf5(dataset) as file:
             env_args = read_env_args(file)
         if env_args["task"] != config.task:
-            raise ValueError(f"--init-dataset holds {env_args['task']} episodes, not {config.task}.")
+            raise ConfigError(f"--init-dataset holds {env_args['task']} episodes, not {config.task}.")
         cameras = tuple(env_args["cameras"])  # new rounds record every camera the dataset has
         camera = options.camera or cameras[0]
         if camera not in cameras:
-            raise ValueError(f"--camera {camera} is not in --init-dataset, which has {', '.join(cameras)}.")
+            raise ConfigError(f"--camera {camera} is not in --init-dataset, which has {', '.join(cameras)}.")
         config = replace(config, size=env_args["size"], camera=camera)
     else:
         cameras = (config.camera,)
@@ -106,7 +103,7 @@ def run_dagger(
     collection = CollectConfig(task=config.task, episodes=config.episodes_per_round, out=dataset,
                                cameras=cameras, size=config.size, seed=config.seed, variant=config.variant)
     if config.rounds < 1 or config.episodes_per_round < 1 or config.epochs_per_round < 1:
-        raise ValueError("rounds, episodes per round and epochs per round must each be at least 1.")
+        raise ConfigError("rounds, episodes per round and epochs per round must each be at least 1.")
     start = time.perf_counter() - (history[-1]["wall_seconds"] if history else 0.0)
     for round_index in range(len(history), config.rounds):
         beta = config.schedule.beta(round_index)
@@ -118,11 +115,13 @@ def run_dagger(
             result = _evaluate_adopted(out, config)
         else:
             base = history[0]["epochs"] if history else config.first_epochs or config.epochs_per_round
-            round_train = TrainConfig(**{**vars(train), "epochs": base + config.epochs_per_round * round_index,
-                                         "eval_episodes": config.eval_episodes, "eval_seed": config.eval_seed,
-                                         "eval_workers": config.workers})
-            result = train_bc(dataset=dataset, out=out, options=options, config=round_train,
-                              resume=(out / "config.json").exists(), progress=progress)
+            round_train = replace(train, epochs=base + config.epochs_per_round * round_index,
+                                  eval_episodes=config.eval_episodes, eval_seed=config.eval_seed,
+                                  eval_workers=config.workers)
+            with open_hdf5(dataset) as file:
+                env_args = read_env_args(file)
+            run = compose_run_config("dagger", config, options, round_train, env_args)
+            result = fit(run, dataset, out, resume=(out / "config.json").exists(), progress=progress)
         with open_hdf5(dataset) as file:
             finished = [demo_index(name) for name in completed_demos(file)] + rejected_episodes(file)
             trajectories = len(completed_demos(file))
@@ -166,7 +165,7 @@ def _roll_out(config: DaggerConfig, collection: CollectConfig, expert, round_ind
 def _adopt_bc_run(bc_run: Path, init_dataset: Path | None, out: Path) -> None:
     """Copy a BC run (config, metrics, checkpoint) into `out` as round 0's student, once."""
     if init_dataset is None:
-        raise ValueError("--init-checkpoint needs --init-dataset: the dataset that run was trained on.")
+        raise ConfigError("--init-checkpoint needs --init-dataset: the dataset that run was trained on.")
     bc_config = read_run_config(bc_run)
     with open_hdf5(init_dataset) as file:
         env_args = read_env_args(file)
@@ -187,7 +186,7 @@ def _evaluate_adopted(out: Path, config: DaggerConfig) -> TrainResult:
     """Round 0 from an adopted BC run: its student on the held-out seeds."""
     run_config, model = load_model(out)
     _, trainer = load_training_state(out)
-    summary = evaluate_model(model, run_config.env, config.eval_episodes, config.eval_seed, config.workers)
+    summary = evaluate_student(model, run_config.env, config.eval_episodes, config.eval_seed, config.workers)
     return TrainResult(run=out, epochs=trainer["epoch"], steps=trainer["step"],
                        train_loss=last_record(out / METRICS).get("train_loss"),
                        valid_loss=None, success_rate=summary.success_rate, success_ci95=summary.success_ci95,

@@ -17,7 +17,7 @@ optimizer.pt, read weights-only). Rerunning with `resume=True` continues.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -26,20 +26,25 @@ from gymnasium import spaces
 from torch import nn
 from tqdm.auto import tqdm
 
-from dexvil.algos.bc import PolicyOptions, TrainResult, evaluate_model, evaluation_video, resolve_device
-from dexvil.errors import DexvilError
-from dexvil.memory import keep_freed_memory
-from dexvil.metrics import MetricsLog, clear_metrics
-from dexvil.models import ModelConfig, VisuomotorPolicy
-from dexvil.policy import (
+from dexvil.algos import TrainResult, algorithm_options, trainer_options
+from dexvil.algos.configs import RLConfig, VisualRLConfig
+from dexvil.config import (
+    EnvConfig,
+    ModelConfig,
+    PolicyOptions,
     RunConfig,
-    load_training_state,
+    compose_run_config,
     read_run_config,
-    save_checkpoint,
+    task_env_args,
     write_run_config,
 )
-from dexvil.rollout import EnvConfig
-from dexvil.tasks import get_task
+from dexvil.devices import resolve_device
+from dexvil.errors import DexvilError
+from dexvil.evaluate import evaluate_student, student_video
+from dexvil.memory import keep_freed_memory
+from dexvil.metrics import MetricsLog, clear_metrics
+from dexvil.models import VisuomotorPolicy
+from dexvil.policy import load_training_state, save_checkpoint
 from dexvil.workers import available_cores
 
 try:
@@ -55,34 +60,6 @@ except ImportError as error:  # pragma: no cover - depends on the installed extr
 _PROPRIO = "proprio"
 
 
-@dataclass(frozen=True)
-class RLConfig:
-    """PPO settings and the run's budget."""
-
-    timesteps: int = 200_000
-    envs: int = 2
-    """Parallel environments (subprocesses when > 1)."""
-    n_steps: int = 512
-    """Env steps per environment and PPO iteration."""
-    batch_size: int = 256
-    n_epochs: int = 5
-    lr: float = 3e-4
-    gamma: float = 0.995
-    gae_lambda: float = 0.97
-    clip_range: float = 0.2
-    ent_coef: float = 0.0
-    device: str = "auto"
-    eval_every: int = 0
-    """Evaluate the student every this many PPO iterations (0: only after the last)."""
-    eval_episodes: int = 0
-    eval_workers: int = 1
-    eval_seed: int = 10000
-    seed: int = 0
-    max_minutes: float | None = None
-    tensorboard: bool = False
-    """Also log to RUN/tensorboard/: metrics.jsonl's scalars and each evaluation's video (one episode)."""
-
-
 class VisuomotorExtractor(BaseFeaturesExtractor):
     """PPO's features: a `VisuomotorPolicy`'s fused image, proprio and touch features."""
 
@@ -94,6 +71,13 @@ class VisuomotorExtractor(BaseFeaturesExtractor):
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         return self.model.fuse(obs["rgb"], obs.get(_PROPRIO), obs.get("touch"))
+
+
+def train(run: RunConfig, out: Path, *, resume: bool = False, progress: bool = True) -> TrainResult:
+    """The registered `visual-rl` algorithm: `run` composed from a `VisualRLConfig` and an `RLConfig`."""
+    task = algorithm_options(run)
+    return train_visual_rl(task=task.task, out=out, size=task.size, options=run.options(),
+                           config=trainer_options(run), resume=resume, progress=progress)
 
 
 def train_visual_rl(
@@ -144,12 +128,12 @@ def train_visual_rl(
             final = progress_state["timesteps"] >= config.timesteps or _out_of_time(progress_state, config)
             if config.eval_episodes and ((config.eval_every and progress_state["epoch"] % config.eval_every == 0)
                                          or final):
-                summary = evaluate_model(student, run_config.env, config.eval_episodes, config.eval_seed,
-                                         config.eval_workers)
+                summary = evaluate_student(student, run_config.env, config.eval_episodes, config.eval_seed,
+                                           config.eval_workers)
                 last |= {"success_rate": summary.success_rate, "success_ci95": summary.success_ci95,
                          "eval_episodes": summary.episodes}
                 if log.wants_video:
-                    log.add_video("eval_video", evaluation_video(student, run_config.env, config.eval_seed),
+                    log.add_video("eval_video", student_video(student, run_config.env, config.eval_seed),
                                   last["samples"])
             progress_state["wall_seconds"] += time.perf_counter() - start
             last["wall_seconds"] = progress_state["wall_seconds"]
@@ -170,7 +154,8 @@ def train_visual_rl(
     return TrainResult(run=out, epochs=progress_state["epoch"], steps=progress_state["step"],
                        train_loss=last.get("train_loss") or float("nan"), valid_loss=None, success_rate=last.get("success_rate"),
                        success_ci95=last.get("success_ci95"), eval_episodes=last.get("eval_episodes", 0),
-                       train_seconds=progress_state["train_seconds"])
+                       train_seconds=progress_state["train_seconds"], trajectories=progress_state["trajectories"],
+                       epoch_name="PPO iterations")
 
 
 def export_student(ppo: PPO, venv: VecNormalize, model_config: ModelConfig) -> VisuomotorPolicy:
@@ -247,14 +232,8 @@ def _ppo(venv: VecNormalize, model_config: ModelConfig, config: RLConfig, device
 
 def student_run_config(task: str, size: int, options: PolicyOptions, config: RLConfig) -> RunConfig:
     """The run config of a visual RL student (no dropout: PPO's rollouts use the network in eval mode)."""
-    spec = get_task(task)
-    model = ModelConfig(image_size=size, proprio_dim=spec.proprio_dim, touch_dim=len(spec.touch_sensors),
-                        action_dim=spec.action_dim, frames=options.frames, fusion=options.fusion,
-                        use_proprio=options.proprio, use_touch=options.touch, dropout=0.0,
-                        encoder=options.encoder, keypoints=options.keypoints, batch_norm=options.batch_norm)
-    env = EnvConfig(task=spec.name, camera=options.camera or "vil_camera", size=size, frames=options.frames,
-                    touch="binary" if options.touch else "off", proprio=options.proprio)
-    return RunConfig(model=model, env=env, dataset_env_args={}, train={"algo": "visual-rl", **asdict(config)})
+    return compose_run_config("visual-rl", VisualRLConfig(task=task, size=size), replace(options, dropout=0.0), config,
+                              task_env_args(task, size, options.camera), from_dataset=False)
 
 
 def _checked_run_config(out: Path, fresh: RunConfig, resume: bool) -> RunConfig:

@@ -27,6 +27,7 @@ from dexvil.data.hdf5 import (
     stored_stats,
     write_stats,
 )
+from dexvil.errors import ConfigError
 
 TOUCH_MODES = ("binary", "raw", "off")
 SAMPLERS = ("windows", "iid")
@@ -35,7 +36,7 @@ SAMPLERS = ("windows", "iid")
 def frame_stack_indices(episode_lengths: list[int], frames: int) -> np.ndarray:
     """(N, frames) rows into the concatenated frames: t-frames+1 … t, clamped at each episode's start."""
     if frames < 1:
-        raise ValueError(f"A frame stack needs at least 1 frame, got {frames}.")
+        raise ConfigError(f"A frame stack needs at least 1 frame, got {frames}.")
     starts = np.repeat(np.cumsum([0, *episode_lengths[:-1]]), episode_lengths)
     rows = np.arange(len(starts))
     offsets = np.arange(-(frames - 1), 1)
@@ -45,9 +46,9 @@ def frame_stack_indices(episode_lengths: list[int], frames: int) -> np.ndarray:
 def check_sampler(sampler: str, window: int, episode_lengths: list[int], path: Path) -> None:
     """Refuse an unknown sampler, a window under 1 step, or windows longer than the shortest episode."""
     if sampler not in SAMPLERS:
-        raise ValueError(f"Unknown sampler {sampler!r}: choose one of {', '.join(SAMPLERS)}.")
+        raise ConfigError(f"Unknown sampler {sampler!r}: choose one of {', '.join(SAMPLERS)}.")
     if window < 1:
-        raise ValueError(f"The sampler's window must be at least 1 step, got --window {window}.")
+        raise ConfigError(f"The sampler's window must be at least 1 step, got --window {window}.")
     shortest = min(episode_lengths, default=window)  # no episodes: the dataset's own error says so
     if sampler == "windows" and window > shortest:
         raise DatasetError(
@@ -101,7 +102,7 @@ class DemoDataset(torch.utils.data.Dataset):
         device: str | torch.device | None = None,
     ) -> None:
         if touch not in TOUCH_MODES:
-            raise ValueError(f"Unknown touch mode {touch!r}: choose one of {', '.join(TOUCH_MODES)}.")
+            raise ConfigError(f"Unknown touch mode {touch!r}: choose one of {', '.join(TOUCH_MODES)}.")
         self.path = Path(path)
         with open_hdf5(self.path) as file:
             self.env_args = read_env_args(file)

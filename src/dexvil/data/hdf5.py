@@ -31,7 +31,7 @@ import h5py
 import numpy as np
 
 from dexvil.data.episode import Episode
-from dexvil.errors import DexvilError
+from dexvil.errors import ConfigError, DexvilError
 from dexvil.registration import env_id
 
 FORMAT_VERSION = 2
@@ -179,7 +179,7 @@ class DemoWriter:
 
     def __init__(self, path: Path, env_args: dict[str, Any], compression: str = "gzip") -> None:
         if compression not in COMPRESSIONS:
-            raise ValueError(f"Unknown compression {compression!r}: choose one of {', '.join(COMPRESSIONS)}.")
+            raise ConfigError(f"Unknown compression {compression!r}: choose one of {', '.join(COMPRESSIONS)}.")
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.env_args = dict(env_args)

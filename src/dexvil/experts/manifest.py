@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from dexvil.errors import ConfigError
+
 _DAPG = "https://raw.githubusercontent.com/aravindr93/hand_dapg/9a1de23df6574e1b94e1da742e3326eb1f61c013/dapg/policies"
 _VIL = "https://raw.githubusercontent.com/Divye02/hand_vil/d558764ca3fb3fb4432c555fb03af5ce92eeaa67/expert_policies"
 
@@ -59,8 +61,8 @@ def manifest_entry(task: str, variant: str = DEFAULT_VARIANT) -> ExpertFile:
             return entry
     tasks = sorted({e.task for e in MANIFEST})
     if task not in tasks:
-        raise ValueError(f"Unknown task {task!r}: choose one of {', '.join(tasks)}.")
-    raise ValueError(f"Unknown expert variant {variant!r}: choose one of {', '.join(VARIANTS)}.")
+        raise ConfigError(f"Unknown task {task!r}: choose one of {', '.join(tasks)}.")
+    raise ConfigError(f"Unknown expert variant {variant!r}: choose one of {', '.join(VARIANTS)}.")
 
 
 def entries_with_sha256(sha256: str) -> list[ExpertFile]:

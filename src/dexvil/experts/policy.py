@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from safetensors.numpy import load_file, save_file
 
-from dexvil.errors import DexvilError
+from dexvil.errors import ConfigError, DexvilError
 from dexvil.experts.pickle_reader import WEIGHT_NAMES
 
 _SCALE_EPS = 1e-8  # mjrl's FCNetwork divides by (in_scale + 1e-8)
@@ -107,7 +107,7 @@ class ExpertPolicy:
         weights = load_file(str(path))
         missing = [name for name in WEIGHT_NAMES if name not in weights]
         if missing:
-            raise ValueError(f"{path} is not a dexvil expert: it lacks {', '.join(missing)}.")
+            raise ConfigError(f"{path} is not a dexvil expert: it lacks {', '.join(missing)}.")
         return cls(weights=weights, metadata=metadata)
 
     @classmethod
@@ -117,5 +117,5 @@ class ExpertPolicy:
         paired = {("in_shift", "in_scale"), ("out_shift", "out_scale")}
         for shift, scale in paired:
             if (shift in kept) != (scale in kept):
-                raise ValueError(f"The policy has {shift if shift in kept else scale} without its pair.")
+                raise ConfigError(f"The policy has {shift if shift in kept else scale} without its pair.")
         return cls(weights=kept, metadata=dict(metadata))

@@ -15,7 +15,7 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 
-from dexvil.errors import DexvilError
+from dexvil.errors import ConfigError, DexvilError
 from dexvil.experts.manifest import DEFAULT_VARIANT, MANIFEST, ExpertFile, entries_with_sha256, manifest_entry
 from dexvil.experts.pickle_reader import read_mjrl_policy
 from dexvil.experts.policy import ChecksumError, ExpertPolicy, sha256_bytes
@@ -180,7 +180,7 @@ def _convert(data: bytes, task: str, variant: str, origin: str, target: Path) ->
     }
     policy = ExpertPolicy.from_mjrl_weights(weights, metadata)
     if (policy.state_dim, policy.action_dim) != (spec.state_dim, spec.action_dim):
-        raise ValueError(
+        raise ConfigError(
             f"This policy maps {policy.state_dim}-dim states to {policy.action_dim}-dim actions, "
             f"but {task} needs {spec.state_dim} → {spec.action_dim}: it is not a {task} expert."
         )

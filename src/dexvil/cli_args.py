@@ -1,0 +1,164 @@
+"""argparse flags built from config dataclasses: one flag per field, its docstring the help, its default the field's.
+
+A field's type picks the flag's kind: bool (`--x`, or `--no-x` when it defaults to True), `Literal[...]`
+(choices), int/float/str and `X | None`; a nested dataclass contributes its own fields. Metadata may
+rename the flag ("flag"), map choices to values ("choices": {"jsonl": False, ...}), or name a parser
+("parse": "workers" takes a number or auto, auto by default on the command line). A field named by
+several parts (`--seed` of a DAgger config and of its trainer) is one flag that sets all of them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import functools
+import inspect
+import itertools
+import textwrap
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import MISSING, Field, fields, is_dataclass
+from typing import Any
+
+from dexvil.workers import available_cores
+
+
+def worker_count(value: str) -> int:
+    """A number of worker processes, or auto (this machine's cores)."""
+    if value == "auto":
+        return available_cores()
+    try:
+        count = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of workers or auto, got {value!r}") from None
+    if count < 1:
+        raise argparse.ArgumentTypeError(f"workers must be at least 1, got {count}")
+    return count
+
+
+_PARSERS = {"workers": (worker_count, "auto")}
+
+
+@functools.cache
+def field_docs(cls: type) -> dict[str, str]:
+    """The docstring under each field of a dataclass's source, joined into one line."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    body = tree.body[0].body
+    docs = {}
+    for node, following in itertools.pairwise(body):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(following, ast.Expr)
+                and isinstance(following.value, ast.Constant) and isinstance(following.value.value, str)):
+            docs[node.target.id] = " ".join(following.value.value.split())
+    return docs
+
+
+def dest(field: Field) -> str:
+    return field.metadata.get("flag", field.name).replace("-", "_")
+
+
+def add_flags(parser: argparse.ArgumentParser | argparse._ArgumentGroup, cls: type, *, skip: tuple[str, ...] = (),
+              taken: set[str] | None = None, suppress_default: bool = False) -> set[str]:
+    """Add a flag for each field of `cls` (not in `skip`, nor already `taken`); returns the dests now taken.
+
+    Fields without a default are checked by `build`, so a `--config` file may supply them.
+    `suppress_default` leaves a flag out of the namespace unless given (options that only some choice uses).
+    """
+    taken = set() if taken is None else taken
+    hints = typing.get_type_hints(cls)
+    docs = field_docs(cls)
+    for field in fields(cls):
+        hint = hints[field.name]
+        if not field.init or field.name in skip or _is_mapping(hint):
+            continue
+        if is_dataclass(hint):
+            add_flags(parser, hint, skip=skip, taken=taken, suppress_default=suppress_default)
+            continue
+        name = dest(field)
+        if name in taken:
+            continue
+        taken.add(name)
+        _add(parser, field, hint, name, docs.get(field.name, ""), suppress_default)
+    return taken
+
+
+def _add(parser: Any, field: Field, hint: Any, name: str, doc: str, suppress_default: bool) -> None:
+    flag = "--" + name.replace("_", "-")
+    default = _default(field)
+    extra: dict[str, Any] = {}
+    if "choices" in field.metadata:
+        labels = {value: label for label, value in field.metadata["choices"].items()}
+        default = labels.get(default, default)
+        extra = {"choices": list(field.metadata["choices"])}
+    elif field.metadata.get("parse") in _PARSERS:
+        parse, default = _PARSERS[field.metadata["parse"]]
+        extra = {"type": parse}
+    elif _base(hint) is bool:
+        if default is True:
+            flag = "--no-" + name.replace("_", "-")
+            extra = {"action": "store_false"}
+            doc = f"turn off (on by default): {doc}"
+        else:
+            extra = {"action": "store_true"}
+    elif typing.get_origin(_base(hint)) is typing.Literal:
+        extra = {"choices": list(typing.get_args(_base(hint)))}
+    else:
+        extra = {"type": _base(hint)}
+    shown = "" if default in (None, MISSING) or extra.get("action") else f" (default: {default})"
+    parser.add_argument(flag, dest=name, help=(doc or name).replace("%", "%%") + shown,
+                        default=argparse.SUPPRESS if suppress_default else (None if default is MISSING else default),
+                        **extra)
+
+
+def build(cls: type, namespace: argparse.Namespace, *, overrides: Mapping[str, Any] | None = None) -> Any:
+    """An instance of `cls` from the flags `add_flags` made (nested dataclasses too)."""
+    hints = typing.get_type_hints(cls)
+    values = dict(overrides or {})
+    for field in fields(cls):
+        if not field.init or field.name in values:
+            continue
+        hint = hints[field.name]
+        if is_dataclass(hint):
+            values[field.name] = build(hint, namespace)
+            continue
+        name = dest(field)
+        if not hasattr(namespace, name) or _is_mapping(hint):
+            continue  # left to the dataclass's default (a field this command does not show)
+        value = getattr(namespace, name)
+        if value is None and field.default is MISSING and field.default_factory is MISSING:
+            raise argparse.ArgumentTypeError(f"--{name.replace('_', '-')} is required (or give --config)")
+        values[field.name] = field.metadata["choices"][value] if "choices" in field.metadata else value
+    return cls(**values)
+
+
+def flag_values(instance: Any) -> dict[str, Any]:
+    """The namespace values that would build `instance` (for `--config`: a run's stored settings as defaults)."""
+    hints = typing.get_type_hints(type(instance))
+    values: dict[str, Any] = {}
+    for field in fields(instance):
+        value = getattr(instance, field.name)
+        if is_dataclass(hints[field.name]):
+            values |= flag_values(value)
+        elif "choices" in field.metadata:
+            values[dest(field)] = {v: label for label, v in field.metadata["choices"].items()}[value]
+        elif not _is_mapping(hints[field.name]):
+            values[dest(field)] = value
+    return values
+
+
+def _default(field: Field) -> Any:
+    if field.default is not MISSING:
+        return field.default
+    return MISSING if field.default_factory is MISSING else field.default_factory()
+
+
+def _base(hint: Any) -> Any:
+    """`X` of `X | None`."""
+    if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
+        rest = [arg for arg in typing.get_args(hint) if arg is not type(None)]
+        return rest[0] if len(rest) == 1 else str
+    return hint
+
+
+def _is_mapping(hint: Any) -> bool:
+    return typing.get_origin(hint) in (Mapping, dict) or hint in (Mapping, dict)

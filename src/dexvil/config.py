@@ -1,0 +1,307 @@
+"""What a run is made of, as plain values (no torch, no MuJoCo): the composed `RunConfig` of config.json.
+
+A run folder's config.json has four parts: `env` (the env the student acts in: task, camera, size, frames,
+touch), `model` (the network; its `type` names a registered model), `train` (the trainer's settings) and
+`algo` (the algorithm's name and options), plus the env_args of the dataset it learned from. Every
+algorithm builds it with `compose_run_config`, from env_args (a dataset's, or a task's) and the
+`PolicyOptions` that say what the student sees and how it is built. Files written by earlier versions
+(no `algo`, no model `type`, `keypoints` as a model field) still load.
+"""
+
+from __future__ import annotations
+
+import json
+import typing
+from collections.abc import Mapping
+from dataclasses import MISSING, asdict, dataclass, field, fields, is_dataclass
+from pathlib import Path
+from typing import Any, ClassVar, Literal
+
+from dexvil.encoders import ENCODERS, default_options
+from dexvil.errors import ConfigError, DexvilError
+from dexvil.registry import Registry, resolve
+from dexvil.tasks import get_task
+
+RUN_FORMAT = "dexvil-run-v1"
+CONFIG = "config.json"
+
+
+class CheckpointError(DexvilError):
+    """A run folder is missing, incomplete, or does not fit what it is used with."""
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The arguments of `make_env`, as a value that can be sent to workers."""
+
+    task: str
+    camera: str | None = "vil_camera"
+    size: int = 128
+    frames: int = 3
+    touch: str = "binary"
+    proprio: bool = True
+    quality: str = "fast"
+    horizon: int | None = None
+
+    def make(self) -> Any:
+        from dexvil.env import make_env
+
+        return make_env(**asdict(self))
+
+
+@dataclass(frozen=True)
+class PolicyOptions:
+    """What the student sees and how it is built."""
+
+    camera: str | None = None
+    """camera to learn from (default: the dataset's first; vil_camera for new rollouts)"""
+    frames: int = 3
+    """frames in the stack"""
+    fusion: Literal["late", "early"] = "late"
+    """late: shared CNN per frame; early: frames stacked as channels"""
+    touch: bool = True
+    """feed the 21 binary touch sensors"""
+    proprio: bool = True
+    """feed proprioception"""
+    loss: Literal["nll", "mse"] = "nll"
+    """nll: Gaussian NLL with learned log-std (the authors'); mse"""
+    encoder: str = "flatten"
+    """image encoder per frame, a registered name (dexvil.encoders): flatten (the paper's CNN), spatial-softmax"""
+    encoder_options: Mapping[str, Any] = field(default_factory=dict)
+    """the encoder's own options (its options dataclass's fields; the CLI shows them as flags)"""
+    dropout: float = 0.2
+    """dropout before the feature layer of the flatten encoder (the paper's 0.2)"""
+    batch_norm: bool = True
+    """batch-norm after each convolution (the paper's)"""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """How gradient steps are taken and the student evaluated (BC, and DAgger's rounds)."""
+
+    epochs: int = 20
+    """passes over the training split"""
+    batch_size: int = 128
+    """samples per gradient step (with DDP: the global batch)"""
+    lr: float = 3e-4
+    """Adam learning rate"""
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    """auto: cuda if present"""
+    precision: Literal["auto", "fp32", "bf16"] = "auto"
+    """auto: bf16 autocast on CUDA, fp32 on CPU (bf16 is 8× slower on CPUs without AMX/AVX512-BF16)"""
+    augment: Literal["none", "shift"] = "none"
+    """shift: random ±4 px shifts of each sample's frames (DrQ); none, as in the paper"""
+    sampler: Literal["windows", "iid"] = "windows"
+    """windows: batches of runs of --window consecutive steps, each distinct frame encoded once (~3× faster with
+    late fusion); iid: independent samples"""
+    window: int = 16
+    """steps per run of the windows sampler, at most the shortest episode"""
+    eval_every: int = 0
+    """roll the student out every E epochs (0: only after the last)"""
+    eval_episodes: int = 0
+    """held-out episodes per evaluation (0: none)"""
+    eval_workers: int = field(default=1, metadata={"flag": "workers", "parse": "workers"})
+    """worker processes for rollouts: a number, or auto for this machine's cores"""
+    eval_seed: int = 10000
+    """first evaluation seed"""
+    seed: int = 0
+    """seed of initialisation and batch order"""
+    max_minutes: float | None = None
+    """stop after the epoch that crosses this training time"""
+    compile: bool = False
+    """torch.compile the network"""
+    tensorboard: bool = field(default=False, metadata={"flag": "log", "choices": {"jsonl": False,
+                                                                                   "tensorboard": True}})
+    """jsonl: metrics.jsonl only; tensorboard: also its scalars and each evaluation's video in RUN/tensorboard/
+    (pip install 'dexvil[tensorboard]')"""
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Shapes and options of a `VisuomotorPolicy` (stored in a checkpoint's config.json)."""
+
+    type: ClassVar[str] = "visuomotor"
+    image_size: int
+    proprio_dim: int
+    touch_dim: int
+    action_dim: int
+    frames: int = 3
+    fusion: str = "late"
+    """late: one shared CNN per frame, features concatenated; early: frames stacked as channels."""
+    use_proprio: bool = True
+    use_touch: bool = True
+    channels: tuple[int, ...] = (16, 32, 32, 32)
+    """3×3 convolutions, each with batch-norm and ReLU, max-pooled after all but the last."""
+    batch_norm: bool = True
+    """The paper's; False: without it (a network whose training step does not depend on how a batch is split)."""
+    feature_dim: int = 200
+    hidden_dim: int = 128
+    """Width of the fused layer is hidden_dim + the proprio and touch sizes (the authors' 128 + p)."""
+    dropout: float = 0.2
+    """Before the feature layer of an encoder whose output takes dropout (not keypoint coordinates)."""
+    loss: str = "nll"
+    encoder: str = "flatten"
+    """A registered encoder (dexvil.encoders)."""
+    encoder_options: Mapping[str, Any] = field(default_factory=dict)
+    """The encoder's options; missing ones take its defaults."""
+
+    def __post_init__(self) -> None:
+        if self.fusion not in ("late", "early"):
+            raise ConfigError(f"Unknown fusion {self.fusion!r}: choose one of late, early.")
+        if self.loss not in ("nll", "mse"):
+            raise ConfigError(f"Unknown loss {self.loss!r}: choose one of nll, mse.")
+        if self.frames < 1:
+            raise ConfigError(f"The policy needs at least 1 frame, got frames={self.frames}.")
+        encoder = ENCODERS.get(self.encoder)
+        object.__setattr__(self, "encoder_options", asdict(encoder.parse(self.encoder_options)))
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> ModelConfig:
+        values = dict(values)
+        keypoints = values.pop("keypoints", None)  # before encoders had their own options
+        if keypoints is not None and "encoder_options" not in values:
+            values["encoder_options"] = {"keypoints": keypoints} if values.get("encoder") == "spatial-softmax" else {}
+        return cls(**{**values, "channels": tuple(values["channels"])})
+
+
+@dataclass(frozen=True)
+class ModelType:
+    """A registered network: its config dataclass (with `from_dict`, `as_dict`) and its torch module class."""
+
+    name: str
+    config: type
+    module: str | type
+    """The nn.Module class, built as module(config), or "package.module:Class"."""
+
+    def build(self, config: Any) -> Any:
+        return resolve(self.module)(config)
+
+
+MODELS: Registry[ModelType] = Registry("model type")
+
+
+def register_model(name: str, config: type, module: str | type) -> ModelType:
+    """Make checkpoints whose config.json says `"type": name` loadable (the config class's `type` is `name`)."""
+    return MODELS.register(name, ModelType(name, config, module))
+
+
+register_model("visuomotor", ModelConfig, "dexvil.models:VisuomotorPolicy")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """What a run was trained on and with (config.json)."""
+
+    model: Any
+    """A registered model type's config (`ModelConfig` for the paper's network)."""
+    env: EnvConfig
+    """How to make the env the student acts in (task, camera, size, frames, touch)."""
+    dataset_env_args: dict
+    train: dict
+    """The trainer's settings (a `TrainConfig`, or the algorithm's own trainer config, as a dict)."""
+    algo: str = "bc"
+    algo_config: dict = field(default_factory=dict)
+    """The algorithm's options (its registered config dataclass, as a dict)."""
+
+    def as_dict(self) -> dict:
+        return {"format": RUN_FORMAT, "algo": {"name": self.algo, **self.algo_config},
+                "model": {"type": self.model.type, **self.model.as_dict()}, "env": asdict(self.env),
+                "dataset_env_args": self.dataset_env_args, "train": self.train}
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> RunConfig:
+        model = dict(values["model"])
+        model_type = MODELS.get(model.pop("type", "visuomotor"))
+        train = dict(values["train"])
+        legacy = train.pop("algo", "bc")  # before config.json had an algo part, visual RL named itself in train
+        algo = dict(values.get("algo") or {"name": legacy})
+        return cls(model=model_type.config.from_dict(model), env=EnvConfig(**values["env"]),
+                   dataset_env_args=values["dataset_env_args"], train=train, algo=algo.pop("name"), algo_config=algo)
+
+    def options(self) -> PolicyOptions:
+        """The `PolicyOptions` this run's student was composed from (the paper's network only)."""
+        model = self.model
+        return PolicyOptions(camera=self.env.camera, frames=model.frames, fusion=model.fusion, touch=model.use_touch,
+                             proprio=model.use_proprio, loss=model.loss, encoder=model.encoder,
+                             encoder_options=dict(model.encoder_options), dropout=model.dropout,
+                             batch_norm=model.batch_norm)
+
+
+def compose_run_config(algo: str, algo_config: Any, options: PolicyOptions, train: Any, env_args: Mapping[str, Any],
+                       *, from_dataset: bool = True) -> RunConfig:
+    """The run config of an algorithm's student: shapes from the task, frames from `env_args` (a dataset's
+    env_args, or `task_env_args` for algorithms that make their own data), the rest from `options`."""
+    camera = options.camera or env_args["cameras"][0]
+    if camera not in env_args["cameras"]:
+        from dexvil.data.hdf5 import DatasetError
+
+        raise DatasetError(f"The dataset has no {camera!r} images: it holds {', '.join(env_args['cameras'])}.")
+    spec = get_task(env_args["task"])
+    model = ModelConfig(image_size=env_args["size"], proprio_dim=spec.proprio_dim, touch_dim=len(spec.touch_sensors),
+                        action_dim=spec.action_dim, frames=options.frames, fusion=options.fusion,
+                        use_proprio=options.proprio, use_touch=options.touch, loss=options.loss,
+                        encoder=options.encoder, encoder_options={**default_options(options.encoder),
+                                                                  **options.encoder_options},
+                        dropout=options.dropout, batch_norm=options.batch_norm)
+    env = EnvConfig(task=spec.name, camera=camera, size=env_args["size"], frames=options.frames,
+                    touch="binary" if options.touch else "off", proprio=options.proprio,
+                    quality=env_args.get("quality", "fast"))
+    return RunConfig(model=model, env=env, dataset_env_args=dict(env_args) if from_dataset else {},
+                     train=_as_dict(train), algo=algo, algo_config=_as_dict(algo_config))
+
+
+def task_env_args(task: str, size: int, camera: str | None) -> dict[str, Any]:
+    """env_args for an algorithm that renders its own frames (no dataset): `camera` (default vil_camera) at `size`."""
+    return {"task": task, "size": size, "cameras": [camera or "vil_camera"], "quality": "fast"}
+
+
+def write_run_config(run: Path, config: RunConfig) -> None:
+    run = Path(run)
+    run.mkdir(parents=True, exist_ok=True)
+    (run / CONFIG).write_text(json.dumps(config.as_dict(), indent=2) + "\n")
+
+
+def read_run_config(run: Path) -> RunConfig:
+    path = Path(run) / CONFIG
+    if not path.is_file():
+        raise CheckpointError(f"{run} is not a dexvil run: it has no config.json (train one with `dexvil train`).")
+    try:
+        values = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise CheckpointError(f"{path} is not valid JSON ({error}): restore it, or train a new run.") from None
+    if not isinstance(values, dict) or values.get("format") != RUN_FORMAT:
+        raise CheckpointError(f"{path} is not a {RUN_FORMAT} run config.")
+    try:
+        return RunConfig.from_dict(values)
+    except (KeyError, TypeError) as error:
+        raise CheckpointError(f"{path} lacks or mistypes a field ({type(error).__name__}: {error}): restore it, "
+                              "or train a new run.") from None
+
+
+def from_fields(cls: type, values: Mapping[str, Any]) -> Any:
+    """A dataclass from a dict as `asdict` wrote it: nested dataclasses and tuples rebuilt, unknown keys refused."""
+    hints = typing.get_type_hints(cls)
+    known = {f.name: f for f in fields(cls) if f.init}
+    unknown = sorted(set(values) - set(known))
+    if unknown:
+        raise ConfigError(f"{cls.__name__} has no field {', '.join(unknown)}.")
+    built = {}
+    for name, value in values.items():
+        hint = hints[name]
+        if is_dataclass(hint) and isinstance(value, Mapping):
+            value = from_fields(hint, value)
+        elif typing.get_origin(hint) is tuple and isinstance(value, list):
+            value = tuple(value)
+        built[name] = value
+    return cls(**built)
+
+
+def required_fields(cls: type) -> list[str]:
+    return [f.name for f in fields(cls) if f.init and f.default is MISSING and f.default_factory is MISSING]
+
+
+def _as_dict(value: Any) -> dict:
+    return asdict(value) if is_dataclass(value) else dict(value)

@@ -1,0 +1,136 @@
+"""Extending dexvil from outside the package: a toy algorithm with its own model type, and a toy encoder.
+
+Each plugs in with one registration line, then trains, saves, loads and evaluates through dexvil's own
+paths (the CLI's generated `train` subcommand, config.json, the checkpoint loader, parallel evaluation).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from dexvil.algos import TrainResult, algorithm_options, register_algorithm
+from dexvil.cli import main
+from dexvil.config import register_model, write_run_config
+from dexvil.data.hdf5 import completed_demos, open_hdf5
+from dexvil.encoders import register_encoder
+from dexvil.policy import load_model, save_checkpoint
+
+
+# ------------------------------------------------------------- a toy algorithm and model type
+@dataclass(frozen=True)
+class MeanActionModelConfig:
+    type: ClassVar[str] = "mean-action"
+    action_dim: int
+
+    def as_dict(self) -> dict:
+        return {"action_dim": self.action_dim}
+
+    @classmethod
+    def from_dict(cls, values: dict) -> MeanActionModelConfig:
+        return cls(**values)
+
+
+class MeanActionPolicy(nn.Module):
+    """Always the dataset's mean action."""
+
+    def __init__(self, config: MeanActionModelConfig) -> None:
+        super().__init__()
+        self.config = config
+        self.register_buffer("action", torch.zeros(config.action_dim))
+
+    def forward(self, rgb: torch.Tensor, proprio: Any = None, touch: Any = None, stacks: Any = None) -> torch.Tensor:
+        return self.action.expand(len(rgb), -1)
+
+    def unnormalise_action(self, action: torch.Tensor) -> torch.Tensor:
+        return action
+
+
+@dataclass(frozen=True)
+class MeanActionOptions:
+    dataset: str
+    """HDF5 dataset whose mean action the policy plays"""
+    scale: float = 1.0
+    """multiply the mean action by this"""
+
+
+def train_mean_action(run, out: Path, *, resume: bool = False, progress: bool = True) -> TrainResult:
+    options = algorithm_options(run)
+    with open_hdf5(Path(options.dataset)) as file:
+        actions = np.concatenate([file[f"data/{demo}/actions"][()] for demo in completed_demos(file)])
+    model = MeanActionPolicy(MeanActionModelConfig(action_dim=actions.shape[1]))
+    model.action.copy_(torch.as_tensor(actions.mean(axis=0) * options.scale))
+    write_run_config(out, replace(run, model=model.config))
+    save_checkpoint(out, model, None, {"epoch": 1, "step": 0, "train_seconds": 0.0})
+    return TrainResult(run=out, epochs=1, steps=0, train_loss=None, valid_loss=None, success_rate=None,
+                       success_ci95=None, eval_episodes=0, train_seconds=0.0)
+
+
+register_model("mean-action", MeanActionModelConfig, MeanActionPolicy)
+register_algorithm("mean-action", MeanActionOptions, train_mean_action, summary="the dataset's mean action")
+
+
+# --------------------------------------------------------------------------------- a toy encoder
+@dataclass(frozen=True)
+class AveragePoolOptions:
+    width: int = 4
+    """average-pool: output channels of its one convolution"""
+
+
+def average_pool_encoder(in_channels: int, image_size: int, channels: tuple[int, ...], batch_norm: bool,
+                         options: AveragePoolOptions) -> nn.Module:
+    return nn.Sequential(nn.Conv2d(in_channels, options.width, 3, padding=1), nn.ReLU(), nn.AdaptiveAvgPool2d(2))
+
+
+register_encoder("average-pool", average_pool_encoder, AveragePoolOptions, summary="one convolution, pooled 2×2")
+
+
+# ----------------------------------------------------------------------------------------- tests
+def test_a_toy_algorithm_trains_saves_loads_and_evaluates_through_the_cli(door_dataset, tmp_path, capsys):
+    run = tmp_path / "mean"
+    assert main(["train", "mean-action", "--dataset", str(door_dataset), "--out", str(run), "--scale", "0.5"]) == 0
+    stored = json.loads((run / "config.json").read_text())
+    assert stored["algo"] == {"name": "mean-action", "dataset": str(door_dataset), "scale": 0.5}
+    assert stored["model"]["type"] == "mean-action"
+    config, model = load_model(run)
+    assert isinstance(model, MeanActionPolicy) and config.env.task == "door"
+    with open_hdf5(door_dataset) as file:
+        mean = np.concatenate([file[f"data/{d}/actions"][()] for d in completed_demos(file)]).mean(axis=0)
+    np.testing.assert_allclose(model.action.numpy(), 0.5 * mean, rtol=1e-6)
+    capsys.readouterr()
+    # Two workers: each unpickles the policy in a fresh process, which imports this module to know the type.
+    assert main(["eval", str(run), "--episodes", "2", "--workers", "2", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["episodes"] == 2 and 0.0 <= report["success_rate"] <= 1.0
+
+
+def test_the_generated_cli_lists_a_registered_algorithm_with_its_own_flags(capsys):
+    with pytest.raises(SystemExit):
+        main(["train", "mean-action", "--help"])
+    text = capsys.readouterr().out
+    assert "--scale SCALE" in text and "multiply the mean action by this (default: 1.0)" in text
+    assert "--epochs" in text, "the trainer part is the default TrainConfig"
+
+
+def test_a_toy_encoder_trains_with_bc_and_its_run_reloads(door_dataset, tmp_path):
+    run = tmp_path / "bc"
+    assert main(["train", "bc", "--dataset", str(door_dataset), "--out", str(run), "--encoder", "average-pool",
+                 "--width", "3", "--epochs", "1", "--batch-size", "32", "--eval-episodes", "1", "--workers", "2"]) == 0
+    config, model = load_model(run)
+    assert config.model.encoder == "average-pool" and config.model.encoder_options == {"width": 3}
+    assert model.encoder[0].out_channels == 3
+    assert model.features[2].in_features == 3 * 2 * 2 * 3, "3 frames × 3 channels × 2×2 pooled"
+    metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert metrics[-1]["eval_episodes"] == 1
+
+
+def test_an_encoder_option_given_to_another_encoder_is_refused(door_dataset, tmp_path, capsys):
+    assert main(["train", "bc", "--dataset", str(door_dataset), "--out", str(tmp_path / "r"), "--width", "3"]) == 2
+    assert "--width is not an option of the flatten encoder" in capsys.readouterr().err
