@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
@@ -75,8 +75,9 @@ def main() -> None:
                               eval_episodes=args.eval_episodes, init_dataset=str(args.dataset),
                               init_checkpoint=str(args.out / args.dagger_from))
         history = run_dagger(config=config, out=args.out / name, options=options, train=TrainConfig(augment=augment))
-        results[name] = {"algo": "dagger", "rounds": history, "success_rate": history[-1]["success_rate"],
-                         "ci95": history[-1]["success_ci95"], "wall_seconds": time.perf_counter() - start}
+        results[name] = {"algo": "dagger", "rounds": [asdict(r) for r in history],
+                         "success_rate": history[-1].success_rate, "ci95": history[-1].success_ci95,
+                         "wall_seconds": time.perf_counter() - start}
         results_path.write_text(json.dumps(results, indent=2) + "\n")
 
     print(f"\nrelocate, {args.dataset.name}, {args.epochs} BC epochs, {args.eval_episodes} held-out episodes")

@@ -118,3 +118,52 @@ def test_global_flags_apply_to_one_command_only(monkeypatch, capsys):
     assert main(["--executor", "local", "--ray-address", "ray://head:10001", "--gl", "egl", "tasks"]) == 0
     assert "DEXVIL_EXECUTOR" not in os.environ and os.environ["RAY_ADDRESS"] == "ray://elsewhere:10001"
     assert os.environ.get("MUJOCO_GL") == "egl", "set by `import dexvil` before, and left as it was"
+
+
+def test_train_config_repeats_a_run_and_flags_override_it(door_dataset, tmp_path, capsys):
+    first, again, changed = tmp_path / "first", tmp_path / "again", tmp_path / "changed"
+    assert main(["train", "bc", "--dataset", str(door_dataset), "--out", str(first), "--epochs", "1",
+                 "--batch-size", "32", "--no-touch", "--frames", "2", "--seed", "3", "--workers", "1"]) == 0
+    stored = json.loads((first / "config.json").read_text())
+    assert stored["algo"] == {"name": "bc", "dataset": str(door_dataset)}
+    assert stored["train"]["seed"] == 3 and stored["model"]["use_touch"] is False and stored["env"]["frames"] == 2
+    # No algorithm named: it is the stored run's; every setting comes back.
+    assert main(["train", "--config", str(first / "config.json"), "--out", str(again)]) == 0
+    assert json.loads((again / "config.json").read_text()) == stored
+    assert main(["train", "bc", "--config", str(first), "--out", str(changed), "--lr", "0.001"]) == 0
+    assert json.loads((changed / "config.json").read_text())["train"] == {**stored["train"], "lr": 0.001}
+    capsys.readouterr()
+    assert main(["train", "dagger", "--config", str(first), "--out", str(tmp_path / "x")]) == 2
+    assert "is a bc run, not dagger" in capsys.readouterr().err
+
+
+def test_the_old_algo_flag_still_works_with_a_deprecation_notice(door_dataset, tmp_path, capsys):
+    assert main(["train", "--algo", "bc", "--dataset", str(door_dataset), "--out", str(tmp_path / "old"),
+                 "--epochs", "1", "--batch-size", "32"]) == 0
+    err = capsys.readouterr().err
+    assert "--algo is deprecated" in err and "dexvil train bc" in err
+    assert json.loads((tmp_path / "old" / "config.json").read_text())["algo"]["name"] == "bc"
+
+
+def test_each_algorithm_shows_only_its_own_flags(capsys):
+    def flags(algorithm: str) -> str:
+        with pytest.raises(SystemExit):
+            main(["train", algorithm, "--help"])
+        return capsys.readouterr().out
+
+    bc, dagger, rl = flags("bc"), flags("dagger"), flags("visual-rl")
+    assert "--dataset" in bc and "--rounds" not in bc and "--timesteps" not in bc
+    assert "--rounds" in dagger and "--beta-decay" in dagger and "--epochs " not in dagger and "--dataset" not in dagger
+    assert "--timesteps" in rl and "--ppo-epochs" in rl and "--sampler" not in rl and "--rounds" not in rl
+    assert "Adam learning rate (default: 0.0003)" in bc, "help and default from the dataclass field"
+
+
+def test_a_bug_in_library_code_keeps_its_traceback(monkeypatch):
+    import dexvil.cli
+
+    def broken(args):
+        raise ValueError("a bug, not bad input")
+
+    monkeypatch.setattr(dexvil.cli, "_tasks", broken)
+    with pytest.raises(ValueError, match="a bug, not bad input"):
+        dexvil.cli.main(["tasks"])

@@ -39,10 +39,10 @@ def dagger_run(tmp_path_factory):
 
 def test_rounds_aggregate_mixture_data_labelled_by_the_expert(dagger_run):
     out, history = dagger_run
-    assert [r["round"] for r in history] == [0, 1, 2]
-    assert [r["beta"] for r in history] == [1.0, 0.5, 0.25]
-    assert [r["trajectories"] for r in history] == [2, 4, 6] and [r["epochs"] for r in history] == [1, 2, 3]
-    assert all(r["success_rate"] is not None for r in history)
+    assert [r.round for r in history] == [0, 1, 2]
+    assert [r.beta for r in history] == [1.0, 0.5, 0.25]
+    assert [r.trajectories for r in history] == [2, 4, 6] and [r.epochs for r in history] == [1, 2, 3]
+    assert all(r.success_rate is not None for r in history)
     expert = load_expert("door")
     with h5py.File(out / "data.hdf5") as file:
         demos = [file[f"data/demo_{i}"] for i in range(6)]
@@ -57,9 +57,9 @@ def test_rounds_aggregate_mixture_data_labelled_by_the_expert(dagger_run):
     lines = (out / "dagger.jsonl").read_text().splitlines()
     assert [json.loads(line)["round"] for line in lines] == [0, 1, 2]
     rounds = tensorboard_scalars(out, "dagger/success_rate")
-    assert rounds == [(r["trajectories"], pytest.approx(r["success_rate"])) for r in history]
+    assert rounds == [(r.trajectories, pytest.approx(r.success_rate)) for r in history]
     # One BC epoch per round, each logged at its samples (batch 64 × gradient steps so far).
-    assert [step for step, _ in tensorboard_scalars(out, "epoch")] == [64 * r["steps"] for r in history]
+    assert [step for step, _ in tensorboard_scalars(out, "epoch")] == [64 * r.steps for r in history]
     assert main(["plot", str(out)]) == 0
     assert (out / "dagger_curve.png").stat().st_size > 1000 and (out / "learning_curve.png").is_file()
 
@@ -70,7 +70,7 @@ def test_rerun_resumes_after_the_last_finished_round(dagger_run, tmp_path):
     with h5py.File(out / "data.hdf5") as file:
         first_frames = file["data/demo_3/obs/vil_camera_image"][()]
     more = run_dagger(config=DaggerConfig(**{**vars(TINY), "rounds": 4}), out=out, train=TRAIN, progress=False)
-    assert [r["round"] for r in more] == [0, 1, 2, 3] and more[:3] == history
+    assert [r.round for r in more] == [0, 1, 2, 3] and more[:3] == history
     assert (out / "dagger.jsonl").read_text().startswith(before)
     with h5py.File(out / "data.hdf5") as file:
         assert len(file["data"]) == 8 and file["data/demo_7"].attrs["beta"] == pytest.approx(0.125)
@@ -102,9 +102,9 @@ def test_init_checkpoint_is_round_zeros_student(door_dataset, tmp_path):
     config = DaggerConfig(task="door", rounds=2, episodes_per_round=1, epochs_per_round=1, workers=1, eval_episodes=1,
                           init_dataset=str(door_dataset), init_checkpoint=str(bc_run))
     history = run_dagger(config=config, out=out, train=TRAIN, progress=False)
-    assert [(r["round"], r["epochs"], r["trajectories"]) for r in history] == [(0, 1, 3), (1, 2, 4)]
-    assert history[0]["next_episode"] == 3 and history[1]["next_episode"] == 4
-    assert history[0]["success_rate"] is not None, "round 0 evaluates the adopted student"
+    assert [(r.round, r.epochs, r.trajectories) for r in history] == [(0, 1, 3), (1, 2, 4)]
+    assert history[0].next_episode == 3 and history[1].next_episode == 4
+    assert history[0].success_rate is not None, "round 0 evaluates the adopted student"
     assert (bc_run / "checkpoint" / "model.safetensors").is_file(), "the BC run itself is left as it was"
     with pytest.raises(ValueError, match="needs --init-dataset"):
         run_dagger(config=replace(config, init_dataset=None), out=tmp_path / "other", progress=False)
@@ -119,7 +119,7 @@ def test_a_run_killed_during_a_rounds_rollouts_resumes_that_round(dagger_run, tm
         del file["data/demo_5"]
         kept_frames = file["data/demo_4/obs/vil_camera_image"][()]
     resumed = run_dagger(config=TINY, out=out, train=TRAIN, progress=False)
-    assert resumed[:2] == history[:2] and resumed[2]["round"] == 2 and resumed[2]["trajectories"] == 6
+    assert resumed[:2] == history[:2] and resumed[2].round == 2 and resumed[2].trajectories == 6
     with h5py.File(out / "data.hdf5") as file:
         assert sorted(file["data"]) == [f"demo_{i}" for i in range(6)]
         assert np.array_equal(file["data/demo_4/obs/vil_camera_image"][()], kept_frames), "episode 4 is kept"

@@ -15,7 +15,8 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from dexvil.cli_args import worker_count
-from dexvil.errors import ConfigError, DexvilError
+from dexvil.cli_train import add_train_parser, config_defaults, named_algorithm
+from dexvil.errors import DexvilError
 from dexvil.experts.manifest import DEFAULT_VARIANT, VARIANTS
 from dexvil.tasks import TASKS
 from dexvil.workers import EXECUTOR_VARIABLE, EXECUTORS, available_cores
@@ -26,15 +27,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
-        argv = _named_algorithm(argv)
+        argv = named_algorithm(argv)
         args = parser.parse_args(argv)
         if getattr(args, "config", None):
-            parser.algorithm_parsers[args.algorithm].set_defaults(**_config_defaults(args.config, args.algorithm))
+            parser.algorithm_parsers[args.algorithm].set_defaults(**config_defaults(args.config, args.algorithm))
             args = parser.parse_args(argv)
     except DexvilError as error:
         print(f"dexvil: error: {error}", file=sys.stderr)
         return 2
-    args.argv = argv
+    args.argv, args.entry_point = argv, main
     if not hasattr(args, "handler"):
         parser.print_help()
         return 2
@@ -48,58 +49,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except DexvilError as error:
         print(f"dexvil: error: {error}", file=sys.stderr)
         return 2
-
-
-_GLOBAL_VALUES = ("--gl", "--executor", "--ray-address")
-
-
-def _named_algorithm(argv: list[str]) -> list[str]:
-    """`train --algo NAME …` (deprecated) or `train …` without an algorithm, as `train NAME …`.
-
-    Without one, the algorithm is --config's run's, else bc (the old default).
-    """
-    position = 0
-    while position < len(argv) and argv[position].startswith("-"):
-        position += 2 if argv[position] in _GLOBAL_VALUES else 1
-    if position >= len(argv) or argv[position] != "train":
-        return argv
-    head, rest = argv[: position + 1], argv[position + 1 :]
-    if rest and not rest[0].startswith("-"):
-        return argv  # `train NAME …`
-    if any(arg == "--algo" or arg.startswith("--algo=") for arg in rest):
-        value = next((arg.split("=", 1)[1] for arg in rest if arg.startswith("--algo=")), None)
-        if value is None:
-            index = rest.index("--algo")
-            value = rest[index + 1] if index + 1 < len(rest) else ""
-            rest = rest[:index] + rest[index + 2 :]
-        else:
-            rest = [arg for arg in rest if not arg.startswith("--algo=")]
-        print(f"dexvil: --algo is deprecated and will be removed in the next release: write `dexvil train {value} …`.",
-              file=sys.stderr)
-        return [*head, value, *rest]
-    if rest and rest[0] in ("-h", "--help"):
-        return argv
-    config = next((rest[i + 1] for i, arg in enumerate(rest[:-1]) if arg == "--config"), None)
-    return [*head, _stored_algorithm(Path(config)) if config else "bc", *rest]
-
-
-def _stored_algorithm(path: Path) -> str:
-    from dexvil.config import read_run_config
-
-    return read_run_config(path.parent if path.name == "config.json" else path).algo
-
-
-def _config_defaults(path: Path, algorithm: str) -> dict:
-    """The flag values of a stored run (RUN or RUN/config.json): its algorithm's, student's and trainer's."""
-    from dexvil.algos import algorithm_options, trainer_options
-    from dexvil.cli_args import flag_values
-    from dexvil.config import read_run_config
-
-    run = read_run_config(path.parent if path.name == "config.json" else path)
-    if run.algo != algorithm:
-        raise ConfigError(f"{path} is a {run.algo} run, not {algorithm}: run `dexvil train {run.algo} --config {path}`.")
-    return {**flag_values(algorithm_options(run)), **flag_values(run.options()), **dict(run.model.encoder_options),
-            **flag_values(trainer_options(run))}
 
 
 @contextlib.contextmanager
@@ -300,68 +249,6 @@ def _dataset_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _train(args: argparse.Namespace) -> int:
-    from dexvil.algos import train_run
-
-    run = _run_config(args)
-    if args.ddp > 1 and "WORLD_SIZE" not in os.environ:
-        from dexvil.distributed import launch
-
-        if run.train["batch_size"] % args.ddp:
-            raise ConfigError(f"--batch-size {run.train['batch_size']} must be a multiple of the {args.ddp} DDP "
-                              "processes.")
-        return launch(main, _without_option(args.argv, "--ddp"), args.ddp)
-    result = train_run(run, Path(args.out), resume=args.resume)
-    print(f"{result.run}: {result.describe()}")
-    return 0
-
-
-def _run_config(args: argparse.Namespace):
-    """The composed run config of `dexvil train ALGORITHM`'s flags (on top of --config's, when given)."""
-    from dexvil.algos import ALGORITHMS, compose
-    from dexvil.cli_args import build
-    from dexvil.config import PolicyOptions
-    from dexvil.encoders import ENCODERS
-
-    algorithm = ALGORITHMS.get(args.algorithm)
-    encoder = ENCODERS.get(args.encoder)
-    options = {name: getattr(args, name) for name in _field_names(encoder.options) if hasattr(args, name)}
-    stray = sorted(name for name in _encoder_option_names() if hasattr(args, name) and name not in options)
-    if stray:
-        raise ConfigError(f"--{stray[0].replace('_', '-')} is not an option of the {args.encoder} encoder.")
-    try:
-        return compose(algorithm.name, build(algorithm.config, args),
-                       build(PolicyOptions, args, overrides={"encoder_options": options}),
-                       build(algorithm.trainer, args))
-    except argparse.ArgumentTypeError as error:
-        raise ConfigError(f"dexvil train {algorithm.name}: {error}.") from None
-
-
-def _field_names(cls: type) -> list[str]:
-    from dataclasses import fields
-
-    return [field.name for field in fields(cls)]
-
-
-def _encoder_option_names() -> set[str]:
-    from dexvil.encoders import ENCODERS
-
-    return {name for encoder in ENCODERS for name in _field_names(ENCODERS.get(encoder).options)}
-
-
-def _without_option(argv: list[str], option: str) -> list[str]:
-    """`argv` without `option VALUE` / `option=VALUE`."""
-    kept, skip = [], False
-    for arg in argv:
-        if skip:
-            skip = False
-        elif arg == option:
-            skip = True
-        elif not arg.startswith(option + "="):
-            kept.append(arg)
-    return kept
-
-
 def _reproduce(args: argparse.Namespace) -> int:
     from dexvil.plots import plot_reproduction
     from dexvil.reproduce import reproduce
@@ -429,7 +316,14 @@ def _parser() -> argparse.ArgumentParser:
 
     tasks = commands.add_parser("tasks", help="list the tasks, horizons, success rules and cameras")
     tasks.set_defaults(handler=_tasks)
+    _add_expert_commands(commands)
+    _add_data_commands(commands)
+    parser.algorithm_parsers = add_train_parser(commands)
+    _add_run_commands(commands)
+    return parser
 
+
+def _add_expert_commands(commands: argparse._SubParsersAction) -> None:
     experts = commands.add_parser("experts", help="fetch, import and evaluate the compact-state experts")
     experts_commands = experts.add_subparsers(title="experts commands", metavar="COMMAND")
 
@@ -463,6 +357,9 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     evaluate.set_defaults(handler=_experts_eval)
 
+
+
+def _add_data_commands(commands: argparse._SubParsersAction) -> None:
     collect = commands.add_parser("collect", help="expert demonstrations into an HDF5 dataset (parallel, resumable)")
     collect.add_argument("--task", required=True, choices=list(TASKS), help="task to collect")
     collect.add_argument("--episodes", type=int, required=True, help="episodes to roll out; episode i uses seed+i")
@@ -497,8 +394,8 @@ def _parser() -> argparse.ArgumentParser:
     _camera_argument(export, "camera to export (repeatable; default: all cameras of the dataset)")
     export.set_defaults(handler=_dataset_export)
 
-    parser.algorithm_parsers = _train_parser(commands)
 
+def _add_run_commands(commands: argparse._SubParsersAction) -> None:
     evaluate_run = commands.add_parser("eval", help="success rate of a trained run on held-out seeds")
     evaluate_run.add_argument("run", help="run folder from `dexvil train`")
     evaluate_run.add_argument("--episodes", type=int, default=100, help="held-out episodes (default: 100)")
@@ -545,41 +442,6 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
     demo.add_argument("--out", default="demo", help="output folder (default: demo/)")
     demo.set_defaults(handler=_demo)
-    return parser
-
-
-def _train_parser(commands: argparse._SubParsersAction) -> dict[str, argparse.ArgumentParser]:
-    """`dexvil train ALGORITHM`: one subcommand per registered algorithm, flags built from its dataclasses."""
-    from dexvil.algos import ALGORITHMS
-    from dexvil.cli_args import add_flags
-    from dexvil.config import PolicyOptions
-    from dexvil.encoders import ENCODERS
-
-    train = commands.add_parser("train", help="train a visuomotor policy: " + ", ".join(ALGORITHMS.names()),
-                                description="Train a visuomotor policy. `dexvil train ALGORITHM --help` lists its "
-                                "flags; `--config RUN/config.json` repeats a run (flags given override it).")
-    algorithms = train.add_subparsers(title="algorithms", metavar="ALGORITHM", dest="algorithm")
-    parsers = {}
-    for name in ALGORITHMS:
-        algorithm = ALGORITHMS.get(name)
-        parser = algorithms.add_parser(name, help=algorithm.summary, description=algorithm.summary)
-        parser.add_argument("--out", required=True, help="run folder: config.json, metrics.jsonl, checkpoint/")
-        parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
-        parser.add_argument("--config", type=Path, help="a run's config.json: its settings are the defaults")
-        if name == "bc":
-            parser.add_argument("--ddp", type=int, default=1,
-                                help="train with G data-parallel processes on this machine (torch DDP: one GPU each, "
-                                "or gloo on CPU); --batch-size is the global batch. Under torchrun, leave this out")
-        taken = add_flags(parser.add_argument_group(f"{name} options"), algorithm.config)
-        add_flags(parser.add_argument_group("student (what it sees, how it is built)"), PolicyOptions, taken=taken)
-        encoder_group = parser.add_argument_group("encoder options (each applies to its own encoder)")
-        for encoder in ENCODERS:
-            add_flags(encoder_group, ENCODERS.get(encoder).options, taken=taken, suppress_default=True)
-        add_flags(parser.add_argument_group(f"trainer ({algorithm.trainer.__name__})"), algorithm.trainer,
-                  skip=algorithm.unused, taken=taken)
-        parser.set_defaults(handler=_train, ddp=1)
-        parsers[name] = parser
-    return parsers
 
 
 def _camera_argument(parser: argparse.ArgumentParser, text: str, required: bool = False) -> None:

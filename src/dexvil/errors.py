@@ -14,3 +14,7 @@ class ConfigError(DexvilError, ValueError):
 
 class WorkerError(DexvilError):
     """A worker could not start, or a job failed twice (local processes or Ray actors alike)."""
+
+
+class MissingFileError(DexvilError, FileNotFoundError):
+    """A file or folder the command needs is not there (a FileNotFoundError to library callers)."""

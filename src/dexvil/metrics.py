@@ -16,6 +16,7 @@ import json
 import math
 import shutil
 from collections.abc import Sequence
+from dataclasses import asdict, dataclass, fields, is_dataclass
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +32,33 @@ DAGGER_ROUNDS = "dagger.jsonl"
 TENSORBOARD = "tensorboard"
 
 
+@dataclass(frozen=True)
+class RoundRecord:
+    """One line of dagger.jsonl: a finished DAgger round."""
+
+    round: int
+    beta: float
+    """P(expert acts) per step in this round's rollouts."""
+    trajectories: int
+    """Trajectories in the aggregated dataset after this round."""
+    next_episode: int
+    """Index of the first episode the next round collects."""
+    epochs: int
+    steps: int
+    train_loss: float | None
+    success_rate: float | None
+    success_ci95: tuple[float, float] | None
+    wall_seconds: float
+    """Since the run started (resumed runs included)."""
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> RoundRecord:
+        known = {field.name for field in fields(cls)}
+        record = {key: value for key, value in values.items() if key in known}
+        ci = record.get("success_ci95")
+        return cls(**{**record, "success_ci95": None if ci is None else tuple(ci)})
+
+
 class MetricsLog:
     """Appends records to `RUN/<name>` (and to TensorBoard when asked), durable per record."""
 
@@ -41,7 +69,8 @@ class MetricsLog:
         self.prefix = prefix
         self._writer = _summary_writer(Path(run) / TENSORBOARD) if tensorboard else None
 
-    def append(self, record: dict[str, Any]) -> None:
+    def append(self, record: dict[str, Any] | RoundRecord) -> None:
+        record = asdict(record) if is_dataclass(record) else record
         with self.path.open("a") as file:
             file.write(json.dumps(record) + "\n")
         if self._writer is None:
@@ -91,6 +120,11 @@ def read_metrics(path: Path) -> list[dict[str, Any]]:
     """Every record of a JSON-lines metrics file ([] when it does not exist yet)."""
     path = Path(path)
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.is_file() else []
+
+
+def read_rounds(run: Path) -> list[RoundRecord]:
+    """A DAgger run's finished rounds ([] before the first)."""
+    return [RoundRecord.from_dict(values) for values in read_metrics(Path(run) / DAGGER_ROUNDS)]
 
 
 def last_record(path: Path) -> dict[str, Any]:

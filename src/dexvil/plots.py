@@ -6,16 +6,18 @@ from pathlib import Path
 
 import matplotlib
 
+from dexvil.errors import MissingFileError
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from dexvil.metrics import DAGGER_ROUNDS, METRICS, read_metrics
+from dexvil.metrics import DAGGER_ROUNDS, METRICS, RoundRecord, read_metrics
 
 
 def _records(run: Path, name: str, hint: str) -> list[dict]:
     path = Path(run) / name
     if not path.is_file():
-        raise FileNotFoundError(f"{run} has no {name}: {hint}.")
+        raise MissingFileError(f"{run} has no {name}: {hint}.")
     return read_metrics(path)
 
 
@@ -52,15 +54,15 @@ def plot_learning_curve(run: Path, out: Path | None = None) -> Path:
 def plot_dagger_curve(run: Path, out: Path | None = None) -> Path:
     """DAgger's student success per round against trajectories, wall time and gradient steps."""
     run = Path(run)
-    rounds = _records(run, DAGGER_ROUNDS, "it is not a DAgger run")
+    rounds = [RoundRecord.from_dict(values) for values in _records(run, DAGGER_ROUNDS, "it is not a DAgger run")]
     out = Path(out) if out else run / "dagger_curve.png"
     figure, axes = plt.subplots(1, 3, figsize=(12, 3.6), dpi=110, sharey=True)
-    success = [r["success_rate"] for r in rounds]
+    success = [r.success_rate for r in rounds]
     for axis, key, label in zip(axes, ("trajectories", "wall_seconds", "steps"),
                                 ("trajectories (aggregated)", "wall time (s)", "gradient steps")):
-        axis.plot([r[key] for r in rounds], success, "o-", color="tab:green")
+        axis.plot([getattr(r, key) for r in rounds], success, "o-", color="tab:green")
         for r in rounds:
-            axis.annotate(f"β={r['beta']:.2g}", (r[key], r["success_rate"]), fontsize=7,
+            axis.annotate(f"β={r.beta:.2g}", (getattr(r, key), r.success_rate), fontsize=7,
                           textcoords="offset points", xytext=(2, 4))
         axis.set_xlabel(label)
     axes[0].set_ylabel("student success (held out)")
@@ -78,7 +80,7 @@ def plot_reproduction(root: Path) -> list[Path]:
 
     results = read_results(root)
     if not results:
-        raise FileNotFoundError(f"{root} has no result.json files: run `dexvil reproduce` first.")
+        raise MissingFileError(f"{root} has no result.json files: run `dexvil reproduce` first.")
     written = []
     for experiment in ("fig4", "fig5"):
         for task in sorted({r["task"] for r in results if r["experiment"] == experiment}):

@@ -20,9 +20,10 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
+from dexvil.algos import compose, train_run
 from dexvil.algos.beta import BetaSchedule
-from dexvil.algos.dagger import DaggerConfig, run_dagger
+from dexvil.algos.configs import BCConfig, DaggerConfig, RLConfig, VisualRLConfig
+from dexvil.config import PolicyOptions, TrainConfig
 from dexvil.errors import DexvilError
 from dexvil.experiments import (
     BUDGETS,
@@ -34,7 +35,7 @@ from dexvil.experiments import (
     RunSpec,
     plan,
 )
-from dexvil.metrics import METRICS, read_metrics
+from dexvil.metrics import METRICS, read_metrics, read_rounds
 from dexvil.plots import contact_sheet
 from dexvil.retry import RetryOnce
 
@@ -137,28 +138,27 @@ def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[
         return _visual_rl(spec, budget, folder, progress)
     touch = spec.name != "no-touch"
     decay = 1.0 if spec.name == "bc" else 0.2  # BC: β = 1 in every round; DAgger: the authors' 1, 0.2, 0.04, ...
-    config = DaggerConfig(task=spec.task, rounds=budget.rounds, episodes_per_round=budget.episodes_per_round,
-                          epochs_per_round=budget.epochs_per_round, schedule=BetaSchedule(beta0=1.0, decay=decay),
-                          size=budget.size_for(spec.task), workers=budget.workers, seed=1000 * spec.seed,
-                          eval_episodes=budget.eval_episodes, variant=budget.expert_for(spec.task))
-    history = run_dagger(config=config, out=folder, options=PolicyOptions(touch=touch),
-                         train=TrainConfig(batch_size=budget.batch_size, seed=spec.seed), progress=progress)
-    return [{"trajectories": r["trajectories"], "wall_seconds": r["wall_seconds"], "steps": r["steps"],
-             "success_rate": r["success_rate"], "eval_episodes": budget.eval_episodes, "beta": r["beta"]}
-            for r in history]
+    options = DaggerConfig(task=spec.task, rounds=budget.rounds, episodes_per_round=budget.episodes_per_round,
+                           epochs_per_round=budget.epochs_per_round, schedule=BetaSchedule(beta0=1.0, decay=decay),
+                           size=budget.size_for(spec.task), workers=budget.workers, seed=1000 * spec.seed,
+                           eval_episodes=budget.eval_episodes, variant=budget.expert_for(spec.task))
+    trainer = TrainConfig(batch_size=budget.batch_size, seed=spec.seed)
+    train_run(compose("dagger", options, PolicyOptions(touch=touch), trainer), folder, progress=progress)
+    return [{"trajectories": r.trajectories, "wall_seconds": r.wall_seconds, "steps": r.steps,
+             "success_rate": r.success_rate, "eval_episodes": budget.eval_episodes, "beta": r.beta}
+            for r in read_rounds(folder)]
 
 
 def _visual_rl(spec: RunSpec, budget: Budget, folder: Path, progress: bool) -> list[dict]:
-    from dexvil.algos.visual_rl import RLConfig, train_visual_rl
-
     per_iteration = budget.rl_n_steps * budget.rl_envs
     iterations = max(1, budget.rl_timesteps // per_iteration)
-    config = RLConfig(timesteps=budget.rl_timesteps, envs=budget.rl_envs, n_steps=budget.rl_n_steps,
-                      batch_size=min(256, per_iteration), n_epochs=budget.rl_ppo_epochs,
-                      eval_every=max(1, iterations // 4), eval_episodes=budget.eval_episodes,
-                      eval_workers=budget.workers, seed=spec.seed)
-    train_visual_rl(task=spec.task, out=folder, size=budget.size_for(spec.task), config=config,
-                    resume=(folder / "config.json").exists(), progress=progress)
+    trainer = RLConfig(timesteps=budget.rl_timesteps, envs=budget.rl_envs, n_steps=budget.rl_n_steps,
+                       batch_size=min(256, per_iteration), n_epochs=budget.rl_ppo_epochs,
+                       eval_every=max(1, iterations // 4), eval_episodes=budget.eval_episodes,
+                       eval_workers=budget.workers, seed=spec.seed)
+    run = compose("visual-rl", VisualRLConfig(task=spec.task, size=budget.size_for(spec.task)), PolicyOptions(),
+                  trainer)
+    train_run(run, folder, resume=(folder / "config.json").exists(), progress=progress)
     lines = read_metrics(folder / METRICS)
     return [{"trajectories": m["trajectories"], "wall_seconds": m["wall_seconds"], "steps": m["step"],
              "success_rate": m["success_rate"], "eval_episodes": budget.eval_episodes}
@@ -169,10 +169,10 @@ def _table1_run(spec: RunSpec, view: str, touch: bool, budget: Budget, root: Pat
                 progress: bool) -> list[dict]:
     dataset = _table1_dataset(spec, budget, root, progress)
     start = time.perf_counter()
-    result = train_bc(dataset=dataset, out=folder, options=PolicyOptions(camera=view, touch=touch),
-                      config=TrainConfig(epochs=budget.table1_epochs, batch_size=budget.batch_size, seed=spec.seed,
-                                         eval_episodes=budget.eval_episodes, eval_workers=budget.workers),
-                      resume=(folder / "config.json").exists(), progress=progress)
+    trainer = TrainConfig(epochs=budget.table1_epochs, batch_size=budget.batch_size, seed=spec.seed,
+                          eval_episodes=budget.eval_episodes, eval_workers=budget.workers)
+    run = compose("bc", BCConfig(dataset=str(dataset)), PolicyOptions(camera=view, touch=touch), trainer)
+    result = train_run(run, folder, resume=(folder / "config.json").exists(), progress=progress)
     return [{"trajectories": budget.table1_demos, "wall_seconds": time.perf_counter() - start, "steps": result.steps,
              "success_rate": result.success_rate, "eval_episodes": budget.eval_episodes}]
 

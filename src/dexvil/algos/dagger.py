@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import shutil
 import time
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from tqdm import tqdm
@@ -34,7 +34,15 @@ from dexvil.data.hdf5 import (
 from dexvil.errors import ConfigError
 from dexvil.evaluate import evaluate_student
 from dexvil.experts import load_expert
-from dexvil.metrics import DAGGER_ROUNDS, METRICS, TENSORBOARD, MetricsLog, last_record, read_metrics
+from dexvil.metrics import (
+    DAGGER_ROUNDS,
+    METRICS,
+    TENSORBOARD,
+    MetricsLog,
+    RoundRecord,
+    last_record,
+    read_rounds,
+)
 from dexvil.policy import (
     CHECKPOINT,
     CheckpointError,
@@ -54,10 +62,10 @@ def train(run: RunConfig, out: Path, *, resume: bool = False, progress: bool = T
     options = algorithm_options(run)
     history = run_dagger(config=options, out=out, options=run.options(), train=trainer_options(run), progress=progress)
     last = history[-1]
-    return TrainResult(run=Path(out), epochs=last["epochs"], steps=last["steps"], train_loss=last["train_loss"],
-                       valid_loss=None, success_rate=last["success_rate"], success_ci95=last["success_ci95"],
-                       eval_episodes=options.eval_episodes, train_seconds=last["wall_seconds"],
-                       rounds=len(history), trajectories=last["trajectories"])
+    return TrainResult(run=Path(out), epochs=last.epochs, steps=last.steps, train_loss=last.train_loss,
+                       valid_loss=None, success_rate=last.success_rate, success_ci95=last.success_ci95,
+                       eval_episodes=options.eval_episodes, train_seconds=last.wall_seconds,
+                       rounds=len(history), trajectories=last.trajectories)
 
 
 def run_dagger(
@@ -67,8 +75,8 @@ def run_dagger(
     options: PolicyOptions | None = None,
     train: TrainConfig | None = None,
     progress: bool = True,
-) -> list[dict]:
-    """Run (or resume) DAgger in `out`; returns one metrics dict per round.
+) -> list[RoundRecord]:
+    """Run (or resume) DAgger in `out`; returns one record per round.
 
     `options` (what the student sees) and `train` (optimiser, device, batch size;
     its epochs are set per round) default to the paper's. `config.init_dataset` is round
@@ -98,23 +106,23 @@ def run_dagger(
     else:
         cameras = (config.camera,)
     options = replace(options, camera=config.camera)  # the student sees what its rollouts render
-    history = _history(out)
+    history = read_rounds(out)
     expert = load_expert(config.task, config.variant)
     collection = CollectConfig(task=config.task, episodes=config.episodes_per_round, out=dataset,
                                cameras=cameras, size=config.size, seed=config.seed, variant=config.variant)
     if config.rounds < 1 or config.episodes_per_round < 1 or config.epochs_per_round < 1:
         raise ConfigError("rounds, episodes per round and epochs per round must each be at least 1.")
-    start = time.perf_counter() - (history[-1]["wall_seconds"] if history else 0.0)
+    start = time.perf_counter() - (history[-1].wall_seconds if history else 0.0)
     for round_index in range(len(history), config.rounds):
         beta = config.schedule.beta(round_index)
         if round_index > 0 or init_dataset is None:
             # Round 0 holds episodes 0…N−1 (or the init dataset's); round k ≥ 1 continues after them.
-            first = 0 if round_index == 0 else history[0]["next_episode"] + (round_index - 1) * config.episodes_per_round
+            first = 0 if round_index == 0 else history[0].next_episode + (round_index - 1) * config.episodes_per_round
             _roll_out(config, collection, expert, round_index, first, beta, out, options, progress)
         if round_index == 0 and init_checkpoint is not None:
             result = _evaluate_adopted(out, config)
         else:
-            base = history[0]["epochs"] if history else config.first_epochs or config.epochs_per_round
+            base = history[0].epochs if history else config.first_epochs or config.epochs_per_round
             round_train = replace(train, epochs=base + config.epochs_per_round * round_index,
                                   eval_episodes=config.eval_episodes, eval_seed=config.eval_seed,
                                   eval_workers=config.workers)
@@ -125,14 +133,14 @@ def run_dagger(
         with open_hdf5(dataset) as file:
             finished = [demo_index(name) for name in completed_demos(file)] + rejected_episodes(file)
             trajectories = len(completed_demos(file))
-        record = {"round": round_index, "beta": beta, "trajectories": trajectories,
-                  "next_episode": max(finished) + 1, "epochs": result.epochs,
-                  "steps": result.steps, "train_loss": result.train_loss, "success_rate": result.success_rate,
-                  "success_ci95": result.success_ci95, "wall_seconds": time.perf_counter() - start}
+        record = RoundRecord(round=round_index, beta=beta, trajectories=trajectories, next_episode=max(finished) + 1,
+                             epochs=result.epochs, steps=result.steps, train_loss=result.train_loss,
+                             success_rate=result.success_rate, success_ci95=result.success_ci95,
+                             wall_seconds=time.perf_counter() - start)
         with MetricsLog(out, DAGGER_ROUNDS, step_key="trajectories", prefix="dagger/",
                         tensorboard=train.tensorboard) as log:
             log.append(record)
-        history.append(json.loads(json.dumps(record)))  # as a resumed run reads it back
+        history.append(RoundRecord.from_dict(json.loads(json.dumps(asdict(record)))))  # as a resumed run reads it
         if progress:
             tqdm.write(f"round {round_index}: β {beta:.2f}, {trajectories} trajectories, "
                        f"student success {result.success_rate:.2f}")
@@ -191,7 +199,3 @@ def _evaluate_adopted(out: Path, config: DaggerConfig) -> TrainResult:
                        train_loss=last_record(out / METRICS).get("train_loss"),
                        valid_loss=None, success_rate=summary.success_rate, success_ci95=summary.success_ci95,
                        eval_episodes=summary.episodes, train_seconds=trainer["train_seconds"])
-
-
-def _history(out: Path) -> list[dict]:
-    return read_metrics(out / DAGGER_ROUNDS)

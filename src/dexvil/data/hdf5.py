@@ -31,7 +31,7 @@ import h5py
 import numpy as np
 
 from dexvil.data.episode import Episode
-from dexvil.errors import ConfigError, DexvilError
+from dexvil.errors import ConfigError, DexvilError, MissingFileError
 from dexvil.registration import env_id
 
 FORMAT_VERSION = 2
@@ -76,7 +76,7 @@ def open_hdf5(path: Path, mode: str = "r") -> h5py.File:
     """Open a dataset file; a truncated or corrupt one is a `DatasetError`, not an h5py traceback."""
     path = Path(path)
     if mode == "r" and not path.is_file():
-        raise FileNotFoundError(f"No dataset at {path}.")
+        raise MissingFileError(f"No dataset at {path}.")
     try:
         return h5py.File(path, mode)
     except OSError as error:

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from safetensors.numpy import load_file, save_file
 
-from dexvil.errors import ConfigError, DexvilError
+from dexvil.errors import ConfigError, DexvilError, MissingFileError
 from dexvil.experts.pickle_reader import WEIGHT_NAMES
 
 _SCALE_EPS = 1e-8  # mjrl's FCNetwork divides by (in_scale + 1e-8)
@@ -96,7 +96,7 @@ class ExpertPolicy:
         path = Path(path)
         meta_path = path.with_suffix(".json")
         if not path.is_file() or not meta_path.is_file():
-            raise FileNotFoundError(f"No dexvil expert at {path} (it needs {path.name} and {meta_path.name}).")
+            raise MissingFileError(f"No dexvil expert at {path} (it needs {path.name} and {meta_path.name}).")
         metadata = json.loads(meta_path.read_text())
         actual = sha256_file(path)
         if actual != metadata.get("weights_sha256"):

@@ -15,7 +15,7 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 
-from dexvil.errors import ConfigError, DexvilError
+from dexvil.errors import ConfigError, DexvilError, MissingFileError
 from dexvil.experts.manifest import DEFAULT_VARIANT, MANIFEST, ExpertFile, entries_with_sha256, manifest_entry
 from dexvil.experts.pickle_reader import read_mjrl_policy
 from dexvil.experts.policy import ChecksumError, ExpertPolicy, sha256_bytes
@@ -116,7 +116,7 @@ def load_expert(
         return ExpertPolicy.load(fetch_expert(task, variant, source=source, cache=cache))
     path = expert_path(task, variant, cache)
     if not path.is_file():
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"No {variant!r} expert for {task} in {path.parent}: import one with `dexvil experts import`."
         )
     return ExpertPolicy.load(path)
