@@ -1,6 +1,7 @@
 """The Ray executor: the same results as the local pool, retries after an actor's death (real Ray, 2 CPUs, loopback)."""
 
 import os
+import threading
 from pathlib import Path
 
 import pytest
@@ -8,9 +9,10 @@ import pytest
 ray = pytest.importorskip("ray")
 
 from dexvil.errors import WorkerError
+from dexvil.executors import Resources
 from dexvil.experts import load_expert
 from dexvil.rollout import EnvConfig, run_episodes
-from dexvil.workers import run_jobs
+from dexvil.workers import get_executor, run_jobs
 
 ENV = EnvConfig(task="door", camera=None).make
 
@@ -31,12 +33,16 @@ def raise_on_2(env, marker_dir, key):
     return key
 
 
+def what_this_actor_has(env, context, key):
+    return env, ray.get_runtime_context().get_assigned_resources(), os.environ.get("DEXVIL_EXECUTOR")
+
+
 @pytest.fixture(scope="module", autouse=True)
 def local_ray():
     import sys
 
     ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the jobs above travel by value
-    ray.init(num_cpus=2, include_dashboard=False, _node_ip_address="127.0.0.1", logging_level="ERROR")
+    ray.init(num_cpus=2, num_gpus=1, include_dashboard=False, _node_ip_address="127.0.0.1", logging_level="ERROR")
     yield
     ray.shutdown()
 
@@ -63,7 +69,24 @@ def test_a_job_that_fails_twice_stops_the_run(tmp_path):
         dict(run_jobs(raise_on_2, ENV, str(tmp_path), range(4), workers=2, key_name="seed", executor="ray"))
 
 
-def test_a_sweep_runs_as_ray_tasks_retries_failures_and_resumes(tmp_path):
+def test_each_actor_declares_its_resources_and_runs_nested_jobs_locally(monkeypatch):
+    monkeypatch.setenv("DEXVIL_EXECUTOR", "ray")  # this process's choice; inside the actors it is local
+    on_ray = get_executor(workers=2, resources=Resources(cpus=1, gpus=0.5))
+    results = dict(on_ray.map(what_this_actor_has, [("door", 0), ("pen", 1)]))
+    assert results == dict.fromkeys([("door", 0), ("pen", 1)], (None, {"CPU": 1.0, "GPU": 0.5}, "local"))
+
+
+def test_actors_left_without_work_free_their_resources_for_the_waiting_ones():
+    """Three workers of 2 CPUs each on 2 CPUs: one at a time, each released once nothing is left for it."""
+    on_ray, results = get_executor("ray", workers=3, resources=Resources(cpus=2)), {}
+    runner = threading.Thread(target=lambda: results.update(on_ray.map(what_this_actor_has, "abc")), daemon=True)
+    runner.start()
+    runner.join(timeout=180)  # a thread: a timeout signal cannot interrupt ray.wait
+    assert not runner.is_alive(), "the actors waiting for CPUs never started"
+    assert results == dict.fromkeys("abc", (None, {"CPU": 2.0}, "local"))
+
+
+def test_a_sweep_runs_as_ray_tasks_retries_failures_and_resumes(tmp_path, capsys):
     from dexvil.errors import DexvilError
     from dexvil.experiments import plan
     from dexvil.reproduce import reproduce
@@ -75,6 +98,7 @@ def test_a_sweep_runs_as_ray_tasks_retries_failures_and_resumes(tmp_path):
     with pytest.raises(DexvilError, match=r"1 run\(s\) failed: Run fig5 pen touch seed 0 failed twice: .*; then: "):
         reproduce("fig5", ("pen",), 1, "smoke", tmp_path, progress=False, executor="ray")
     assert (no_touch.folder(tmp_path) / "result.json").is_file(), "the other run went on"
+    assert "run fig5 pen touch seed 0 failed (" in capsys.readouterr().err, "the first failure is reported"
     blocked.unlink()
     stamp = (no_touch.folder(tmp_path) / "result.json").stat().st_mtime_ns
     results = reproduce("fig5", ("pen",), 1, "smoke", tmp_path, progress=False, executor="ray")

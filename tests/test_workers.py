@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from dexvil.errors import WorkerError
+from dexvil.errors import JobsFailed, UnknownExecutor, WorkerError
 from dexvil.rollout import EnvConfig
-from dexvil.workers import run_jobs
+from dexvil.workers import LocalExecutor, get_executor, run_jobs
 
 ENV = EnvConfig(task="door", camera=None).make
 
@@ -108,3 +108,41 @@ def test_a_worker_that_hangs_while_starting_is_a_clear_error():
     with pytest.raises(WorkerError, match=r"A worker did not start within 1 s .*retry with --workers 1"):
         list(run_jobs(square_after_steps, env_that_hangs, None, range(2), workers=2, startup_timeout=1.0))
     assert time.perf_counter() - start < 30, "the hung workers are stopped, not waited for"
+
+
+def shout_unless_b(env, suffix, key):
+    """Needs no env; fails on key "b"."""
+    if key == "b":
+        raise RuntimeError(f"no {key}")
+    return (env, key.upper() + suffix)
+
+
+def test_keys_are_any_hashable_jobs_need_no_env_and_keep_going_names_what_failed_twice():
+    results, started, messages = {}, [], []
+    executor = get_executor("local", workers=2)
+    assert executor == LocalExecutor(workers=2)
+    with pytest.raises(JobsFailed, match=r"^1 word\(s\) failed: Word b failed twice: RuntimeError: no b .*; then: "):
+        for key, value in executor.map(shout_unless_b, ["a", "b", "c"], context="!", key_name="word",
+                                       on_failure=messages.append, on_start=started.append, keep_going=True):
+            results[key] = value
+    assert results == {"a": (None, "A!"), "c": (None, "C!")}, "the others finished"
+    assert sorted(started) == ["a", "b", "b", "c"] and len(messages) == 1
+
+
+def process_of(env, context, key):
+    return os.getpid()
+
+
+def test_one_worker_runs_here_without_retries():
+    here = get_executor("local", workers=1)
+    assert dict(here.map(process_of, [("a", 1), ("b", 2)])) == {("a", 1): os.getpid(), ("b", 2): os.getpid()}
+    with pytest.raises(RuntimeError, match="no b"):  # the job's own error, with its traceback
+        dict(here.map(shout_unless_b, ["a", "b"], context="?", keep_going=True))
+
+
+def test_an_unknown_executor_is_one_sentence(monkeypatch):
+    with pytest.raises(UnknownExecutor, match=r"^Unknown executor 'dask': choose one of local, ray\.$"):
+        get_executor("dask")
+    monkeypatch.setenv("DEXVIL_EXECUTOR", "dask")
+    with pytest.raises(UnknownExecutor, match=r"^Unknown executor 'dask' in \$DEXVIL_EXECUTOR: choose one of local"):
+        list(run_jobs(square_after_steps, ENV, None, range(2)))

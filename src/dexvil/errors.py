@@ -7,3 +7,11 @@ class DexvilError(Exception):
 
 class WorkerError(DexvilError):
     """A worker could not start, or a job failed twice (local processes or Ray actors alike)."""
+
+
+class JobsFailed(WorkerError):
+    """Jobs run with `keep_going` failed twice while the others finished; the message names each."""
+
+
+class UnknownExecutor(DexvilError, ValueError):
+    """An executor name (an argument or $DEXVIL_EXECUTOR) that is neither local nor ray."""

@@ -23,7 +23,8 @@ from tqdm.auto import tqdm
 from dexvil.algos.bc import PolicyOptions, TrainConfig, train_bc
 from dexvil.algos.beta import BetaSchedule
 from dexvil.algos.dagger import DaggerConfig, run_dagger
-from dexvil.errors import DexvilError
+from dexvil.errors import JobsFailed
+from dexvil.executors import Resources
 from dexvil.experiments import (
     BUDGETS,
     FINAL_EPISODES,
@@ -36,30 +37,41 @@ from dexvil.experiments import (
 )
 from dexvil.metrics import METRICS, read_metrics
 from dexvil.plots import contact_sheet
-from dexvil.retry import RetryOnce
+from dexvil.workers import get_executor, report_above
 
 
 def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, out: Path,
               progress: bool = True, executor: str = "local", gpus_per_run: float = 0.0) -> list[dict]:
     """Run (or resume) every run of `experiment`; returns their results.
 
-    `executor="ray"` schedules each unfinished run as a Ray task that declares
-    the budget's worker CPUs and `gpus_per_run` GPUs (its rollouts use local
-    processes inside the task); a failed run is reported and retried once while
-    the others go on, and a run that fails twice is named at the end.
+    Locally the runs go one after another in this process. `executor="ray"` hands every unfinished run at
+    once to a Ray actor that declares the budget's worker CPUs and `gpus_per_run` GPUs (its rollouts use local
+    processes inside it); a failed run is reported and retried once while the others go on, and a run that
+    fails twice is named at the end.
     """
     if budget not in BUDGETS:
         raise ValueError(f"Unknown budget {budget!r}: choose one of {', '.join(BUDGETS)}.")
     runs = plan(experiment, tasks, seeds, BUDGETS[budget].rl_seeds)
     todo = [spec for spec in runs if not (spec.folder(out) / RESULT).is_file()]
-    if executor == "ray":
-        _run_on_ray(todo, budget, Path(out), gpus_per_run, progress)
-    else:
-        with tqdm(todo, desc=experiment, unit="run", disable=not progress, dynamic_ncols=True) as bar:
-            for spec in bar:
-                bar.set_postfix_str(f"{spec.task} {spec.name} seed {spec.seed}")
-                run_and_save(spec, budget, Path(out), progress)
+    on_ray = executor == "ray"
+    runner = get_executor(executor, workers=max(1, len(todo)) if on_ray else 1,
+                          resources=Resources(cpus=BUDGETS[budget].workers, gpus=gpus_per_run))
+    with tqdm(total=len(todo), desc=experiment, unit="run", disable=not progress, dynamic_ncols=True) as bar:
+        def show(spec: RunSpec) -> None:
+            bar.set_postfix_str(f"{spec.task} {spec.name} seed {spec.seed}")
+
+        try:
+            for _ in runner.map(_run, todo, context=(budget, Path(out), progress and not on_ray), key_name="run",
+                                label=RunSpec.title, on_failure=report_above(bar), on_start=show, keep_going=True):
+                bar.update(1)
+        except JobsFailed as error:
+            raise JobsFailed(f"{error} Rerun to retry them; the finished runs are kept.") from error
     return [json.loads((spec.folder(out) / RESULT).read_text()) for spec in runs]
+
+
+def _run(env: None, context: tuple[str, Path, bool], spec: RunSpec) -> Path:
+    """The executor's job: `run_and_save(spec, *context)`."""
+    return run_and_save(spec, *context)
 
 
 def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) -> Path:
@@ -93,37 +105,6 @@ def _final_evaluation(spec: RunSpec, budget: Budget, out: Path, progress: bool) 
     (spec.folder(out) / FINAL_EPISODES).write_text(json.dumps(episodes, indent=1) + "\n")
     return {"success_rate": report["success_rate"], "success_ci95": report["success_ci95"],
             "episodes": report["episodes"], "seeds": report["seeds"]}
-
-
-def _run_on_ray(todo: list[RunSpec], budget: str, out: Path, gpus: float, progress: bool) -> None:
-    import ray
-
-    from dexvil.ray_workers import ensure_ray
-    from dexvil.workers import EXECUTOR_VARIABLE
-
-    ensure_ray()
-    task = ray.remote(num_cpus=BUDGETS[budget].workers, num_gpus=gpus, max_retries=0,
-                      runtime_env={"env_vars": {EXECUTOR_VARIABLE: "local"}})(run_and_save)
-    running = {task.remote(spec, budget, out): spec for spec in todo}
-    failed: list[str] = []
-    with tqdm(total=len(todo), desc="runs on Ray", unit="run", disable=not progress, dynamic_ncols=True) as bar:
-        retry = RetryOnce("run", bar.write, label=RunSpec.title)
-        while running:
-            (ready,), _ = ray.wait(list(running), num_returns=1)
-            spec = running.pop(ready)
-            try:
-                ray.get(ready)
-                bar.update(1)
-            except ray.exceptions.RayError as error:
-                reason = str(error).strip().splitlines()[-1]
-                if retry.may_retry(spec, reason):
-                    running[task.remote(spec, budget, out)] = spec
-                else:
-                    failed.append(retry.failed_twice(spec, reason))
-                    bar.update(1)
-    if failed:
-        raise DexvilError(f"{len(failed)} run(s) failed: {' '.join(failed)} Rerun to retry them; "
-                          "the finished runs are kept.")
 
 
 # ---------------------------------------------------------------- runners

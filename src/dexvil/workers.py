@@ -1,12 +1,9 @@
-"""Long-lived worker processes, each holding one env, running keyed jobs.
+"""Local processes for `dexvil.executors`, the choice of executor, and `run_jobs`, the entry point of rollouts.
 
-A job is a module-level function `job(env, context, key) -> result`: an
-episode to roll out (key = seed) or to re-render (key = episode index). Each
-worker builds its env (and GL context) once, inside the worker: GL contexts do
-not survive `fork`, so workers start with `spawn`. A worker that dies or
-raises is reported with its key and the job retried once, in a new worker
-when the old one died; a second failure stops the run with a clear error.
-Workers ignore Ctrl-C, so the parent decides what to keep.
+Each worker is a long-lived process that builds its env (and GL context) once: GL contexts do not survive
+`fork`, so workers start with `spawn`. A worker that dies or raises is reported with its key and the job
+retried once, in a new worker when the old one died. With one worker everything runs in this process (no
+isolation, no retries). Workers ignore Ctrl-C, so the parent decides what to keep.
 """
 
 from __future__ import annotations
@@ -17,27 +14,34 @@ import signal
 import sys
 import traceback
 from collections import deque
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Hashable, Iterable, Iterator
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
-from dexvil.errors import WorkerError
+from dexvil.errors import UnknownExecutor, WorkerError
+from dexvil.executors import (
+    EXECUTOR_VARIABLE,
+    EXECUTORS,
+    ONE_CPU,
+    EnvFactory,
+    Executor,
+    Job,
+    K,
+    Resources,
+    build_env,
+    close_env,
+)
 from dexvil.retry import RetryOnce
 
 STARTUP_TIMEOUT_S = 180.0
-EXECUTORS = ("local", "ray")
-EXECUTOR_VARIABLE = "DEXVIL_EXECUTOR"
-
-Job = Callable[[Any, Any, int], Any]
-EnvFactory = Callable[[], Any]
 
 
 @dataclass
 class _Worker:
     process: multiprocessing.Process
     connection: Connection
-    key: int | None = None
+    key: Hashable | None = None
 
 
 def available_cores() -> int:
@@ -53,66 +57,88 @@ def report_above(bar: Any) -> Callable[[str], None]:
     return lambda message: bar.write(message, file=sys.stderr)
 
 
+def get_executor(name: str | None = None, *, workers: int = 1, resources: Resources = ONE_CPU,
+                 startup_timeout: float = STARTUP_TIMEOUT_S) -> Executor:
+    """The executor called `name` (by default $DEXVIL_EXECUTOR, else local) with `workers` workers.
+
+    "local": spawned processes (`startup_timeout`: how long each may take to build its env; `resources` are
+    ignored); "ray": one Ray actor per worker, each declaring `resources` (needs `dexvil[ray]`).
+    """
+    chosen = name or os.environ.get(EXECUTOR_VARIABLE) or "local"
+    if chosen not in EXECUTORS:
+        source = "" if name else f" in ${EXECUTOR_VARIABLE}"
+        raise UnknownExecutor(f"Unknown executor {chosen!r}{source}: choose one of {', '.join(EXECUTORS)}.")
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}.")
+    if chosen == "ray":
+        from dexvil.ray_workers import RayExecutor
+
+        return RayExecutor(workers, resources)
+    return LocalExecutor(workers, startup_timeout)
+
+
 def run_jobs(
     job: Job,
-    make_env: EnvFactory,
+    make_env: EnvFactory | None,
     context: Any,
-    keys: Iterable[int],
+    keys: Iterable[K],
     *,
     workers: int = 1,
     key_name: str = "job",
     on_failure: Callable[[str], None] | None = None,
     startup_timeout: float = STARTUP_TIMEOUT_S,
     executor: str | None = None,
-) -> Iterator[tuple[int, Any]]:
-    """Yield `(key, job(env, context, key))` for every key, in completion order.
-
-    `make_env` must be picklable (a frozen config's bound `make`, say).
-    `on_failure` gets one sentence per worker death or failed job (named
-    "<key_name> <key>"). `executor` is "local" (spawned processes; with
-    `workers=1` everything runs in this process: no isolation, no retries) or
-    "ray" (one Ray actor per worker, see `dexvil.ray_workers`); by default
-    $DEXVIL_EXECUTOR, else local.
-    """
-    keys = list(keys)
-    executor = executor or os.environ.get(EXECUTOR_VARIABLE) or "local"
-    if workers < 1:
-        raise ValueError(f"workers must be at least 1, got {workers}.")
-    if executor not in EXECUTORS:
-        raise ValueError(f"Unknown executor {executor!r}: choose one of {', '.join(EXECUTORS)}.")
-    report = on_failure or (lambda message: None)
-    if executor == "ray" and keys:
-        from dexvil.ray_workers import run_on_ray
-
-        yield from run_on_ray(job, make_env, context, keys, min(workers, len(keys)), key_name, report)
-    elif workers == 1 or len(keys) <= 1:
-        yield from _run_here(job, make_env, context, keys)
-    else:
-        yield from _run_pool(job, make_env, context, keys, min(workers, len(keys)), key_name, report, startup_timeout)
+) -> Iterator[tuple[K, Any]]:
+    """Yield `(key, job(env, context, key))` for every key, in completion order, from `workers` workers of
+    `get_executor(executor)`; a job that fails twice stops the run (see `dexvil.executors.Executor.map`)."""
+    chosen = get_executor(executor, workers=workers, startup_timeout=startup_timeout)
+    return chosen.map(job, keys, make_env=make_env, context=context, key_name=key_name, on_failure=on_failure)
 
 
-def _run_here(job: Job, make_env: EnvFactory, context: Any, keys: list[int]) -> Iterator[tuple[int, Any]]:
-    env = make_env()
+@dataclass(frozen=True)
+class LocalExecutor:
+    """`workers` spawned processes, or this process alone when `workers` is 1 (see `get_executor`)."""
+
+    workers: int = 1
+    startup_timeout: float = STARTUP_TIMEOUT_S
+
+    def map(self, job: Job, keys: Iterable[K], *, make_env: EnvFactory | None = None, context: Any = None,
+            key_name: str = "job", label: Callable[[K], str] = str, on_failure: Callable[[str], None] | None = None,
+            on_start: Callable[[K], None] | None = None, keep_going: bool = False) -> Iterator[tuple[K, Any]]:
+        """See `dexvil.executors.Executor.map`; in this process a job that raises stops the run, unretried."""
+        keys = list(keys)
+        start = on_start or (lambda key: None)
+        if self.workers > 1 and len(keys) > 1:
+            retry = RetryOnce(key_name, on_failure or (lambda message: None), label, keep_going)
+            yield from _run_pool(job, make_env, context, keys, min(self.workers, len(keys)), retry, start,
+                                 self.startup_timeout)
+        elif keys:
+            yield from _run_here(job, make_env, context, keys, start)
+
+
+def _run_here(job: Job, make_env: EnvFactory | None, context: Any, keys: list[K],
+              start: Callable[[K], None]) -> Iterator[tuple[K, Any]]:
+    env = build_env(make_env)
     try:
         for key in keys:
+            start(key)
             yield key, job(env, context, key)
     finally:
-        env.close()
+        close_env(env)
 
 
 def _run_pool(
     job: Job,
-    make_env: EnvFactory,
+    make_env: EnvFactory | None,
     context: Any,
-    keys: list[int],
+    keys: list[K],
     size: int,
-    key_name: str,
-    report: Callable[[str], None],
+    retry: RetryOnce,
+    on_start: Callable[[K], None],
     startup_timeout: float,
-) -> Iterator[tuple[int, Any]]:
+) -> Iterator[tuple[K, Any]]:
     spawn = multiprocessing.get_context("spawn")
-    pending: deque[int] = deque(keys)
-    retry = RetryOnce(key_name, report)
+    pending: deque[K] = deque(keys)
     pool: list[_Worker] = []
 
     def start() -> _Worker:
@@ -125,11 +151,8 @@ def _run_pool(
     def fail(worker: _Worker, reason: str) -> None:
         key = worker.key
         worker.key = None
-        if key is None:
-            return
-        if not retry.may_retry(key, reason):
-            raise WorkerError(retry.failed_twice(key, reason))
-        pending.appendleft(key)
+        if key is not None and retry.failed(key, reason):
+            pending.appendleft(key)
 
     def replace(worker: _Worker) -> _Worker:
         worker.connection.close()
@@ -146,9 +169,11 @@ def _run_pool(
                 if worker.key is not None or not pending:
                     continue
                 if not worker.process.is_alive():
-                    report(f"a worker process died while idle (exit code {worker.process.exitcode}); started a new one")
+                    retry.report(f"a worker process died while idle (exit code {worker.process.exitcode}); "
+                                 "started a new one")
                     worker = replace(worker)
                 worker.key = pending.popleft()
+                on_start(worker.key)
                 try:
                     worker.connection.send(worker.key)
                 except OSError:
@@ -170,6 +195,7 @@ def _run_pool(
                     yield key, message[1]
                 else:
                     fail(worker, message[1])
+        retry.finish()
     finally:
         _stop(pool)
 
@@ -220,11 +246,11 @@ def _stop(pool: list[_Worker]) -> None:
         worker.connection.close()
 
 
-def _worker_main(connection: Connection, job: Job, make_env: EnvFactory, context: Any) -> None:
+def _worker_main(connection: Connection, job: Job, make_env: EnvFactory | None, context: Any) -> None:
     """Build the env once, then run one job per key received; None or EOF stops."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        env = make_env()
+        env = build_env(make_env)
     except Exception as error:
         connection.send(("failed", f"{type(error).__name__}: {error}"))
         return
@@ -243,4 +269,4 @@ def _worker_main(connection: Connection, job: Job, make_env: EnvFactory, context
                 last = traceback.extract_tb(error.__traceback__)[-1]
                 connection.send(("error", f"{type(error).__name__}: {error} (at {last.filename}:{last.lineno})"))
     finally:
-        env.close()
+        close_env(env)
