@@ -18,3 +18,11 @@ class WorkerError(DexvilError):
 
 class MissingFileError(DexvilError, FileNotFoundError):
     """A file or folder the command needs is not there (a FileNotFoundError to library callers)."""
+
+
+class JobsFailed(WorkerError):
+    """Jobs run with `keep_going` failed twice while the others finished; the message names each."""
+
+
+class UnknownExecutor(ConfigError):
+    """An executor name (an argument or $DEXVIL_EXECUTOR) that is neither local nor ray."""
