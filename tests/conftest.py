@@ -7,7 +7,12 @@ once into the user cache, as a user's machine does. Converted experts go to a fr
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
+import subprocess
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -63,3 +68,37 @@ def door_dataset(tmp_path_factory, session_cache) -> Path:
     )
     assert (report.kept, report.recorded_now, report.source_success_rate) == (3, 3, 1.0)
     return path
+
+
+@pytest.fixture
+def start_cli():
+    """Starts a command in a subprocess of its own process group, its stderr read line by line by a thread
+    (tqdm's carriage returns end lines too); whatever is left of the group is killed when the test ends,
+    passed or failed."""
+    started = []
+
+    def start(argv: list[str]):
+        process = subprocess.Popen(argv, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
+                                   start_new_session=True)
+        started.append(process)
+        lines: list[str] = []
+        reader = threading.Thread(target=lambda: lines.extend(iter(process.stderr.readline, "")), daemon=True)
+        reader.start()
+        return process, lines, reader
+
+    yield start
+    for process in started:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)  # the group outlives its leader: workers too
+        process.wait(timeout=30)
+
+
+def wait_for_line(process: subprocess.Popen, lines: list[str], text: str, timeout: float = 240) -> None:
+    """Wait until a line of the process's stderr contains `text` (fail if it exits or takes `timeout` s)."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if any(text in line for line in list(lines)):
+            return
+        assert process.poll() is None, "".join(lines)
+        time.sleep(0.2)
+    pytest.fail(f"no line with {text!r} within {timeout:.0f} s")

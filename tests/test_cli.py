@@ -167,3 +167,26 @@ def test_a_bug_in_library_code_keeps_its_traceback(monkeypatch):
     monkeypatch.setattr(dexvil.cli, "_tasks", broken)
     with pytest.raises(ValueError, match="a bug, not bad input"):
         dexvil.cli.main(["tasks"])
+
+
+def test_corrupt_run_files_are_one_sentence_naming_the_file(door_dataset, tmp_path, capsys):
+    import shutil
+
+    run = tmp_path / "run"
+    assert main(["train", "bc", "--dataset", str(door_dataset), "--out", str(run), "--epochs", "1",
+                 "--batch-size", "32"]) == 0
+    cases = [
+        ("metrics.jsonl", b'{"epoch": 1\n', ["plot", "{run}"], "metrics.jsonl line 1 is not valid JSON"),
+        ("checkpoint/trainer.pt", b"not a checkpoint", ["train", "bc", "--dataset", str(door_dataset), "--out",
+                                                        "{run}", "--epochs", "2", "--resume"],
+         "trainer.pt is not a readable weights-only checkpoint"),
+        ("config.json", b"{", ["eval", "{run}", "--episodes", "1"], "config.json is not valid JSON"),
+    ]
+    for index, (name, content, argv, message) in enumerate(cases):
+        broken = tmp_path / f"broken{index}"
+        shutil.copytree(run, broken)
+        (broken / name).write_bytes(content)
+        capsys.readouterr()
+        assert main([arg.format(run=broken) for arg in argv]) == 2, name
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err and str(broken) in err, err

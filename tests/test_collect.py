@@ -1,13 +1,11 @@
 """Collection into HDF5, resume, refusal, re-rendering and the dataset reader, on real files."""
 
-import contextlib
 import json
 import os
 import shutil
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import gymnasium
@@ -15,6 +13,7 @@ import h5py
 import numpy as np
 import pytest
 import torch
+from conftest import wait_for_line
 
 from dexvil.cli import main
 from dexvil.collect import CollectConfig, collect
@@ -227,37 +226,14 @@ def _collect_command(path, episodes, workers):
             "--size", str(SIZE), "--workers", str(workers), "--out", str(path)]
 
 
-def _wait_for_progress(process, stderr_chunks, episodes_done, timeout=240):
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        if f"| {episodes_done}/" in "".join(stderr_chunks):  # joined: a chunk may end inside the progress bar
-            return
-        assert process.poll() is None, "".join(stderr_chunks)
-        time.sleep(0.2)
-    pytest.fail("collection made no progress")
+def _wait_for_progress(process, stderr_lines, episodes_done, timeout=240):
+    wait_for_line(process, stderr_lines, f"| {episodes_done}/", timeout)
 
 
 @pytest.fixture
-def start_collect():
-    """Starts `dexvil collect` with 2 workers in a subprocess (its stderr read by a thread); whatever is left of
-    its process group is killed when the test ends, passed or failed."""
-    started = []
-
-    def start(path, episodes):
-        process = subprocess.Popen(_collect_command(path, episodes, 2), stderr=subprocess.PIPE,
-                                   stdout=subprocess.DEVNULL, text=True, start_new_session=True)
-        started.append(process)
-        chunks: list[str] = []
-        reader = threading.Thread(target=lambda: chunks.extend(iter(lambda: process.stderr.read(256), "")),
-                                  daemon=True)
-        reader.start()
-        return process, chunks, reader
-
-    yield start
-    for process in started:
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(process.pid, signal.SIGKILL)  # the group outlives its leader: workers too
-        process.wait(timeout=30)
+def start_collect(start_cli):
+    """Starts `dexvil collect` with 2 workers in a subprocess (see `start_cli`)."""
+    return lambda path, episodes: start_cli(_collect_command(path, episodes, 2))
 
 
 def _running(pid):

@@ -2,11 +2,15 @@
 
 import json
 import shutil
+import signal
+import subprocess
+import sys
 from dataclasses import replace
 
 import h5py
 import numpy as np
 import pytest
+from conftest import wait_for_line
 from tensorboard_events import tensorboard_scalars
 
 from dexvil.algos.bc import TrainConfig, train_bc
@@ -14,6 +18,7 @@ from dexvil.algos.beta import BetaSchedule
 from dexvil.algos.dagger import DaggerConfig, run_dagger
 from dexvil.cli import main
 from dexvil.experts import load_expert
+from dexvil.metrics import read_rounds
 from dexvil.policy import read_run_config
 
 TINY = DaggerConfig(task="door", rounds=3, episodes_per_round=2, epochs_per_round=1, size=32, workers=2,
@@ -126,3 +131,21 @@ def test_a_run_killed_during_a_rounds_rollouts_resumes_that_round(dagger_run, tm
         redone = file["data/demo_5"]
         assert redone.attrs["seed"] == 5 and redone.attrs["beta"] == pytest.approx(0.25)
         assert int(file["data"].attrs["total"]) == 6 * 200
+
+
+def test_ctrl_c_during_dagger_says_how_to_resume_and_the_rerun_finishes(tmp_path, start_cli):
+    out = tmp_path / "interrupted"
+    argv = [sys.executable, "-m", "dexvil", "train", "dagger", "--task", "door", "--rounds", "3",
+            "--episodes-per-round", "2", "--epochs-per-round", "1", "--size", "32", "--workers", "2",
+            "--eval-episodes", "1", "--batch-size", "64", "--out", str(out)]
+    process, lines, reader = start_cli(argv)
+    wait_for_line(process, lines, "round 1 rollouts", timeout=400)  # round 0 is finished
+    process.send_signal(signal.SIGINT)
+    assert process.wait(timeout=120) == 130
+    reader.join(timeout=10)
+    assert f"dexvil: interrupted in round 1: the finished rounds, that round's finished episodes and its last " \
+           f"checkpoint are in {out}; rerun the same command to resume." in "".join(lines)
+    assert [r.round for r in read_rounds(out)] == [0]
+    rerun = subprocess.run(argv, capture_output=True, text=True, timeout=600)
+    assert rerun.returncode == 0, rerun.stderr
+    assert [r.trajectories for r in read_rounds(out)] == [2, 4, 6]

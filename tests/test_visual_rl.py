@@ -1,10 +1,14 @@
 """The visual RL baseline: PPO on the student's network, exported as a `VisuomotorPolicy` run."""
 
 import json
+import signal
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 import torch
+from conftest import wait_for_line
 
 pytest.importorskip("stable_baselines3")
 
@@ -77,3 +81,23 @@ def test_cli_visual_rl_then_eval(tmp_path, capsys):
                  "--out", str(out)]) == 0
     assert "held-out success" in capsys.readouterr().out
     assert main(["eval", str(out), "--episodes", "1"]) == 0
+
+
+def test_ctrl_c_during_ppo_keeps_the_last_iteration_and_resume_continues(tmp_path, start_cli):
+    out = tmp_path / "interrupted"
+    argv = [sys.executable, "-m", "dexvil", "train", "visual-rl", "--task", "door", "--size", "32", "--envs", "1",
+            "--n-steps", "32", "--batch-size", "32", "--ppo-epochs", "1", "--out", str(out)]
+    process, lines, reader = start_cli([*argv, "--timesteps", "100000"])
+    wait_for_line(process, lines, "| 64/100000", timeout=400)  # two PPO iterations, two checkpoints
+    process.send_signal(signal.SIGINT)
+    assert process.wait(timeout=120) == 130
+    reader.join(timeout=10)
+    text = "".join(lines)
+    assert f"is in {out}; rerun with --resume to continue." in text and "dexvil: interrupted: the last checkpoint" in text
+    done = [json.loads(line)["timesteps"] for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert len(done) >= 2 and done == [32 * (i + 1) for i in range(len(done))]
+    rerun = subprocess.run([*argv, "--timesteps", str(done[-1] + 32), "--resume"], capture_output=True, text=True,
+                           timeout=600)
+    assert rerun.returncode == 0, rerun.stderr
+    resumed = [json.loads(line)["timesteps"] for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert resumed == [*done, done[-1] + 32]

@@ -19,6 +19,7 @@ from typing import Any, ClassVar, Literal
 
 from dexvil.encoders import ENCODERS, default_options
 from dexvil.errors import ConfigError, DexvilError
+from dexvil.jsonio import read_json
 from dexvil.registry import Registry, resolve
 from dexvil.tasks import get_task
 
@@ -268,10 +269,7 @@ def read_run_config(run: Path) -> RunConfig:
     path = Path(run) / CONFIG
     if not path.is_file():
         raise CheckpointError(f"{run} is not a dexvil run: it has no config.json (train one with `dexvil train`).")
-    try:
-        values = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise CheckpointError(f"{path} is not valid JSON ({error}): restore it, or train a new run.") from None
+    values = read_json(path, "restore it, or train a new run")
     if not isinstance(values, dict) or values.get("format") != RUN_FORMAT:
         raise CheckpointError(f"{path} is not a {RUN_FORMAT} run config.")
     try:

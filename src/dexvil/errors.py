@@ -26,3 +26,7 @@ class JobsFailed(WorkerError):
 
 class UnknownExecutor(ConfigError):
     """An executor name (an argument or $DEXVIL_EXECUTOR) that is neither local nor ray."""
+
+
+class CorruptFileError(DexvilError):
+    """A file dexvil wrote (config, metrics, results) that no longer parses."""

@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 
 from dexvil.config import EnvConfig
-from dexvil.errors import ConfigError
+from dexvil.errors import ConfigError, CorruptFileError
+from dexvil.jsonio import read_json
 from dexvil.rollout import EpisodeResult, Policy, run_episode, run_episodes
 from dexvil.video import write_video
 
@@ -170,7 +171,10 @@ def evaluate_run(run: Path, episodes: int, *, seed: int = 10000, workers: int = 
     path = run / f"eval_seed{seed}_n{episodes}.json"
     weights = hashlib.sha256((checkpoint_dir(run) / "model.safetensors").read_bytes()).hexdigest()
     if reuse and path.is_file():
-        report = json.loads(path.read_text())
+        try:
+            report = read_json(path, "")
+        except CorruptFileError:
+            report = {}  # a cache: evaluate again
         if report.get("checkpoint_sha256") == weights:
             return report
     config = read_run_config(run)

@@ -6,11 +6,11 @@ Runs are executed by `dexvil.reproduce`.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 from dexvil.errors import ConfigError
+from dexvil.jsonio import read_json
 from dexvil.tasks import get_task
 
 EXPERIMENTS = ("fig4", "fig5", "table1")
@@ -130,4 +130,4 @@ def plan(experiment: str, tasks: tuple[str, ...], seeds: int, rl_seeds: int | No
 
 def read_results(root: Path) -> list[dict]:
     """Every result.json under `root`."""
-    return [json.loads(path.read_text()) for path in sorted(Path(root).rglob(RESULT))]
+    return [read_json(path, "rerun that experiment's run, or restore the file") for path in sorted(Path(root).rglob(RESULT))]

@@ -24,6 +24,7 @@ import imageio.v2 as imageio
 import numpy as np
 
 from dexvil.errors import DexvilError
+from dexvil.jsonio import read_json_lines
 
 METRICS = "metrics.jsonl"
 """One record per epoch (BC) or PPO iteration (visual RL)."""
@@ -118,8 +119,7 @@ class MetricsLog:
 
 def read_metrics(path: Path) -> list[dict[str, Any]]:
     """Every record of a JSON-lines metrics file ([] when it does not exist yet)."""
-    path = Path(path)
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.is_file() else []
+    return read_json_lines(path, "delete that line (or the file, and train again) to read the run")
 
 
 def read_rounds(run: Path) -> list[RoundRecord]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib
 import itertools
+import pickle
 import shutil
 from collections.abc import Mapping
 from pathlib import Path
@@ -91,8 +92,15 @@ def load_model(run: Path, device: str | torch.device = "cpu") -> tuple[RunConfig
 def load_training_state(run: Path) -> tuple[dict, dict]:
     """(optimizer state, trainer state) of the latest checkpoint, read weights-only."""
     folder = checkpoint_dir(run)
-    return (torch.load(folder / "optimizer.pt", weights_only=True),
-            torch.load(folder / "trainer.pt", weights_only=True))
+    states = []
+    for name in ("optimizer.pt", "trainer.pt"):
+        try:
+            states.append(torch.load(folder / name, weights_only=True))
+        except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError) as error:
+            raise CheckpointError(f"{folder / name} is not a readable weights-only checkpoint "
+                                  f"({type(error).__name__}: {str(error).splitlines()[0]}): it is corrupt; "
+                                  "restore it, or train the run again without --resume.") from None
+    return states[0], states[1]
 
 
 class StudentPolicy:

@@ -36,6 +36,7 @@ from dexvil.experiments import (
     RunSpec,
     plan,
 )
+from dexvil.jsonio import read_json
 from dexvil.metrics import METRICS, read_metrics, read_rounds
 from dexvil.plots import contact_sheet
 from dexvil.workers import get_executor, report_above
@@ -67,7 +68,7 @@ def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, 
                 bar.update(1)
         except JobsFailed as error:
             raise JobsFailed(f"{error} Rerun to retry them; the finished runs are kept.") from error
-    return [json.loads((spec.folder(out) / RESULT).read_text()) for spec in runs]
+    return [read_json(spec.folder(out) / RESULT, "delete it to rerun that run") for spec in runs]
 
 
 def _run(env: None, context: tuple[str, Path, bool], spec: RunSpec) -> Path:

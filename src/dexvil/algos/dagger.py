@@ -113,37 +113,43 @@ def run_dagger(
     if config.rounds < 1 or config.episodes_per_round < 1 or config.epochs_per_round < 1:
         raise ConfigError("rounds, episodes per round and epochs per round must each be at least 1.")
     start = time.perf_counter() - (history[-1].wall_seconds if history else 0.0)
-    for round_index in range(len(history), config.rounds):
-        beta = config.schedule.beta(round_index)
-        if round_index > 0 or init_dataset is None:
-            # Round 0 holds episodes 0…N−1 (or the init dataset's); round k ≥ 1 continues after them.
-            first = 0 if round_index == 0 else history[0].next_episode + (round_index - 1) * config.episodes_per_round
-            _roll_out(config, collection, expert, round_index, first, beta, out, options, progress)
-        if round_index == 0 and init_checkpoint is not None:
-            result = _evaluate_adopted(out, config)
-        else:
-            base = history[0].epochs if history else config.first_epochs or config.epochs_per_round
-            round_train = replace(train, epochs=base + config.epochs_per_round * round_index,
-                                  eval_episodes=config.eval_episodes, eval_seed=config.eval_seed,
-                                  eval_workers=config.workers)
+    try:
+        for round_index in range(len(history), config.rounds):
+            beta = config.schedule.beta(round_index)
+            if round_index > 0 or init_dataset is None:
+                # Round 0 holds episodes 0…N−1 (or the init dataset's); round k ≥ 1 continues after them.
+                first = 0 if round_index == 0 else history[0].next_episode + (round_index - 1) * config.episodes_per_round
+                _roll_out(config, collection, expert, round_index, first, beta, out, options, progress)
+            if round_index == 0 and init_checkpoint is not None:
+                result = _evaluate_adopted(out, config)
+            else:
+                base = history[0].epochs if history else config.first_epochs or config.epochs_per_round
+                round_train = replace(train, epochs=base + config.epochs_per_round * round_index,
+                                      eval_episodes=config.eval_episodes, eval_seed=config.eval_seed,
+                                      eval_workers=config.workers)
+                with open_hdf5(dataset) as file:
+                    env_args = read_env_args(file)
+                run = compose_run_config("dagger", config, options, round_train, env_args)
+                result = fit(run, dataset, out, resume=(out / "config.json").exists(), progress=progress)
             with open_hdf5(dataset) as file:
-                env_args = read_env_args(file)
-            run = compose_run_config("dagger", config, options, round_train, env_args)
-            result = fit(run, dataset, out, resume=(out / "config.json").exists(), progress=progress)
-        with open_hdf5(dataset) as file:
-            finished = [demo_index(name) for name in completed_demos(file)] + rejected_episodes(file)
-            trajectories = len(completed_demos(file))
-        record = RoundRecord(round=round_index, beta=beta, trajectories=trajectories, next_episode=max(finished) + 1,
-                             epochs=result.epochs, steps=result.steps, train_loss=result.train_loss,
-                             success_rate=result.success_rate, success_ci95=result.success_ci95,
-                             wall_seconds=time.perf_counter() - start)
-        with MetricsLog(out, DAGGER_ROUNDS, step_key="trajectories", prefix="dagger/",
-                        tensorboard=train.tensorboard) as log:
-            log.append(record)
-        history.append(RoundRecord.from_dict(json.loads(json.dumps(asdict(record)))))  # as a resumed run reads it
-        if progress:
-            tqdm.write(f"round {round_index}: β {beta:.2f}, {trajectories} trajectories, "
-                       f"student success {result.success_rate:.2f}")
+                finished = [demo_index(name) for name in completed_demos(file)] + rejected_episodes(file)
+                trajectories = len(completed_demos(file))
+            record = RoundRecord(round=round_index, beta=beta, trajectories=trajectories, next_episode=max(finished) + 1,
+                                 epochs=result.epochs, steps=result.steps, train_loss=result.train_loss,
+                                 success_rate=result.success_rate, success_ci95=result.success_ci95,
+                                 wall_seconds=time.perf_counter() - start)
+            with MetricsLog(out, DAGGER_ROUNDS, step_key="trajectories", prefix="dagger/",
+                            tensorboard=train.tensorboard) as log:
+                log.append(record)
+            history.append(RoundRecord.from_dict(json.loads(json.dumps(asdict(record)))))  # as a resumed run reads it
+            if progress:
+                tqdm.write(f"round {round_index}: β {beta:.2f}, {trajectories} trajectories, "
+                           f"student success {result.success_rate:.2f}")
+    except KeyboardInterrupt:
+        raise KeyboardInterrupt(
+            f"interrupted in round {len(history)}: the finished rounds, that round's finished episodes and its last "
+            f"checkpoint are in {out}; rerun the same command to resume."
+        ) from None
     return history
 
 

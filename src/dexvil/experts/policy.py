@@ -15,6 +15,7 @@ from safetensors.numpy import load_file, save_file
 
 from dexvil.errors import ConfigError, DexvilError, MissingFileError
 from dexvil.experts.pickle_reader import WEIGHT_NAMES
+from dexvil.jsonio import read_json
 
 _SCALE_EPS = 1e-8  # mjrl's FCNetwork divides by (in_scale + 1e-8)
 
@@ -97,7 +98,7 @@ class ExpertPolicy:
         meta_path = path.with_suffix(".json")
         if not path.is_file() or not meta_path.is_file():
             raise MissingFileError(f"No dexvil expert at {path} (it needs {path.name} and {meta_path.name}).")
-        metadata = json.loads(meta_path.read_text())
+        metadata = read_json(meta_path, "fetch the expert again with `dexvil experts fetch --force`")
         actual = sha256_file(path)
         if actual != metadata.get("weights_sha256"):
             raise ChecksumError(
