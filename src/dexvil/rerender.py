@@ -82,15 +82,21 @@ def rerender(
         todo = [demo_index(name) for name in demos if demo_index(name) not in writer.done_indices()]
         with tqdm(total=len(demos), initial=len(demos) - len(todo), desc="render", unit="ep",
                   disable=not progress, dynamic_ncols=True) as bar:
-            for index, images in run_jobs(
-                _render_demo, config.make, RenderJob(dataset, tuple(cameras)), todo, workers=workers,
-                key_name="episode", on_failure=report_above(bar),
-            ):
-                episode = read_episode(source, demo_name(index), cameras=())
-                episode.images = images
-                writer.write(index, episode)
-                written += 1
-                frames = written * episode.num_samples * len(cameras)
-                bar.update(1)
-                bar.set_postfix(frames_per_s=f"{frames / (time.perf_counter() - start):.0f}")
+            try:
+                for index, images in run_jobs(
+                    _render_demo, config.make, RenderJob(dataset, tuple(cameras)), todo, workers=workers,
+                    key_name="episode", on_failure=report_above(bar),
+                ):
+                    episode = read_episode(source, demo_name(index), cameras=())
+                    episode.images = images
+                    writer.write(index, episode)
+                    written += 1
+                    frames = written * episode.num_samples * len(cameras)
+                    bar.update(1)
+                    bar.set_postfix(frames_per_s=f"{frames / (time.perf_counter() - start):.0f}")
+            except KeyboardInterrupt:
+                raise KeyboardInterrupt(
+                    f"interrupted: {len(writer.done_indices())} of {len(demos)} episodes are rendered in {out}; "
+                    "rerun the same command to resume."
+                ) from None
     return written
