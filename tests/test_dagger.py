@@ -97,7 +97,7 @@ def test_init_dataset_is_round_zero(door_dataset, tmp_path, capsys):
                  "close", "--out", str(tmp_path / "other")]) == 2
     assert "The dataset has no 'close' images: it holds vil_camera, fixed" in capsys.readouterr().err
     assert main(["train", "--algo", "dagger", "--out", str(out)]) == 2
-    assert "--algo dagger needs --task" in capsys.readouterr().err
+    assert "dexvil train dagger: --task is required" in capsys.readouterr().err
 
 
 def test_init_checkpoint_is_round_zeros_student(door_dataset, tmp_path):

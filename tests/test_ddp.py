@@ -57,10 +57,17 @@ def test_the_paper_network_trains_under_ddp_from_the_cli(door_dataset, tmp_path)
     assert load_model(out)[1].config.batch_norm
 
 
-def test_a_failing_rank_is_one_sentence(tmp_path, capsys):
-    assert main(["train", "--dataset", str(tmp_path / "missing.hdf5"), "--out", str(tmp_path / "run"),
+def test_a_failing_rank_is_one_sentence(door_dataset, tmp_path, capsys):
+    # The window is checked against the episodes inside each training process, after the launch.
+    assert main(["train", "--dataset", str(door_dataset), "--out", str(tmp_path / "run"), "--window", "100000",
                  "--epochs", "1", "--ddp", "2"]) == 2
     assert "A DDP training process failed" in capsys.readouterr().err
+
+
+def test_a_missing_dataset_is_refused_before_any_process_starts(tmp_path, capsys):
+    assert main(["train", "--dataset", str(tmp_path / "missing.hdf5"), "--out", str(tmp_path / "run"),
+                 "--epochs", "1", "--ddp", "2"]) == 2
+    assert f"No dataset at {tmp_path / 'missing.hdf5'}." in capsys.readouterr().err
 
 
 def test_global_batch_must_split_evenly(door_dataset, tmp_path, capsys):
