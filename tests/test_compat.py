@@ -1,0 +1,59 @@
+"""Files written before the redesign (registries, composed run config) still load: run folders and results."""
+
+import json
+import shutil
+from pathlib import Path
+
+import torch
+
+from dexvil.config import ModelConfig, read_run_config
+from dexvil.experiments import read_results
+from dexvil.models import VisuomotorPolicy
+from dexvil.plots import plot_reproduction
+from dexvil.policy import load_model, save_checkpoint
+
+DOCS_RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
+
+# config.json as dexvil wrote it before config.json had an algo part: a visual-RL run named itself in
+# `train`, the model had no `type`, and the spatial-softmax encoder's keypoints were a model field.
+OLD_MODEL = {"image_size": 32, "proprio_dim": 27, "touch_dim": 21, "action_dim": 28, "frames": 3, "fusion": "late",
+             "use_proprio": True, "use_touch": True, "channels": [16, 32, 32, 32], "batch_norm": True,
+             "feature_dim": 200, "hidden_dim": 128, "dropout": 0.0, "loss": "nll", "encoder": "spatial-softmax",
+             "keypoints": 8}
+OLD_CONFIG = {"format": "dexvil-run-v1", "model": OLD_MODEL,
+              "env": {"task": "door", "camera": "vil_camera", "size": 32, "frames": 3, "touch": "binary",
+                      "proprio": True, "quality": "fast", "horizon": None},
+              "dataset_env_args": {}, "train": {"algo": "visual-rl", "timesteps": 64, "envs": 1, "seed": 0}}
+
+
+def test_an_old_run_folder_loads_with_its_weights(tmp_path):
+    torch.manual_seed(0)
+    old = VisuomotorPolicy(ModelConfig(**{**{k: v for k, v in OLD_MODEL.items() if k != "keypoints"},
+                                          "channels": (16, 32, 32, 32), "encoder_options": {"keypoints": 8}}))
+    run = tmp_path / "old_run"
+    save_checkpoint(run, old, None, {"epoch": 1, "step": 2, "train_seconds": 0.0})
+    (run / "config.json").write_text(json.dumps(OLD_CONFIG))
+    config = read_run_config(run)
+    assert config.algo == "visual-rl" and "algo" not in config.train and config.train["timesteps"] == 64
+    assert config.model.encoder_options == {"keypoints": 8}
+    _, model = load_model(run)
+    for name, value in old.state_dict().items():
+        assert torch.equal(model.state_dict()[name], value), name
+    assert model.encoder[-1].to_keypoints.out_channels == 8
+
+
+def test_a_flatten_run_of_the_old_format_drops_its_unused_keypoints(tmp_path):
+    run = tmp_path / "bc"
+    model = {**OLD_MODEL, "encoder": "flatten", "keypoints": 32, "dropout": 0.2}
+    run.mkdir()
+    (run / "config.json").write_text(json.dumps({**OLD_CONFIG, "model": model, "train": {"epochs": 3}}))
+    config = read_run_config(run)
+    assert config.algo == "bc" and config.model.encoder_options == {} and config.options().encoder == "flatten"
+
+
+def test_every_committed_result_file_loads_and_plots(tmp_path):
+    results = read_results(DOCS_RESULTS)
+    assert len(results) >= 20 and all(0.0 <= r["success_rate"] <= 1.0 for r in results)
+    for folder in ("cpu-long", "fig4"):
+        copy = shutil.copytree(DOCS_RESULTS / folder, tmp_path / folder)
+        assert plot_reproduction(copy), folder
