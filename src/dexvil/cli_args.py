@@ -42,10 +42,12 @@ _PARSERS = {"workers": (worker_count, "auto")}
 
 @functools.cache
 def field_docs(cls: type) -> dict[str, str]:
-    """The docstring under each field of a dataclass's source, joined into one line."""
-    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
-    body = tree.body[0].body
-    docs = {}
+    """The docstring under each field of a dataclass's source (and its dataclass bases'), joined into one line."""
+    docs: dict[str, str] = {}
+    for base in cls.__mro__[:0:-1]:
+        if is_dataclass(base):
+            docs |= field_docs(base)
+    body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
     for node, following in itertools.pairwise(body):
         if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(following, ast.Expr)
                 and isinstance(following.value, ast.Constant) and isinstance(following.value.value, str)):

@@ -77,7 +77,31 @@ class PolicyOptions:
 
 
 @dataclass(frozen=True)
-class TrainConfig:
+class RunSettings:
+    """What every trainer has: its device, when the student is evaluated, its seed, time limit and logging."""
+
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    """auto: cuda if present"""
+    eval_every: int = 0
+    """roll the student out every E epochs (PPO: iterations); 0: only after the last"""
+    eval_episodes: int = 0
+    """held-out episodes per evaluation (0: none)"""
+    eval_workers: int = field(default=1, metadata={"flag": "workers", "parse": "workers"})
+    """worker processes for rollouts: a number, or auto for this machine's cores"""
+    eval_seed: int = 10000
+    """first evaluation seed"""
+    seed: int = 0
+    """seed of initialisation and batch order (PPO: and of the envs)"""
+    max_minutes: float | None = None
+    """stop after the epoch (PPO: iteration) that crosses this training time"""
+    tensorboard: bool = field(default=False, metadata={"flag": "log", "choices": {"jsonl": False,
+                                                                                   "tensorboard": True}})
+    """jsonl: metrics.jsonl only; tensorboard: also its scalars and each evaluation's video in RUN/tensorboard/
+    (pip install 'dexvil[tensorboard]')"""
+
+
+@dataclass(frozen=True)
+class TrainConfig(RunSettings):
     """How gradient steps are taken and the student evaluated (BC, and DAgger's rounds)."""
 
     epochs: int = 20
@@ -86,8 +110,6 @@ class TrainConfig:
     """samples per gradient step (with DDP: the global batch)"""
     lr: float = 3e-4
     """Adam learning rate"""
-    device: Literal["auto", "cpu", "cuda"] = "auto"
-    """auto: cuda if present"""
     precision: Literal["auto", "fp32", "bf16"] = "auto"
     """auto: bf16 autocast on CUDA, fp32 on CPU (bf16 is 8× slower on CPUs without AMX/AVX512-BF16)"""
     augment: Literal["none", "shift"] = "none"
@@ -97,24 +119,8 @@ class TrainConfig:
     late fusion); iid: independent samples"""
     window: int = 16
     """steps per run of the windows sampler, at most the shortest episode"""
-    eval_every: int = 0
-    """roll the student out every E epochs (0: only after the last)"""
-    eval_episodes: int = 0
-    """held-out episodes per evaluation (0: none)"""
-    eval_workers: int = field(default=1, metadata={"flag": "workers", "parse": "workers"})
-    """worker processes for rollouts: a number, or auto for this machine's cores"""
-    eval_seed: int = 10000
-    """first evaluation seed"""
-    seed: int = 0
-    """seed of initialisation and batch order"""
-    max_minutes: float | None = None
-    """stop after the epoch that crosses this training time"""
     compile: bool = False
     """torch.compile the network"""
-    tensorboard: bool = field(default=False, metadata={"flag": "log", "choices": {"jsonl": False,
-                                                                                   "tensorboard": True}})
-    """jsonl: metrics.jsonl only; tensorboard: also its scalars and each evaluation's video in RUN/tensorboard/
-    (pip install 'dexvil[tensorboard]')"""
 
 
 @dataclass(frozen=True)

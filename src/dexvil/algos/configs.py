@@ -7,9 +7,9 @@ parser ("parse": "workers" takes a number or auto).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
 
 from dexvil.algos.beta import BetaSchedule
+from dexvil.config import RunSettings
 
 VARIANT = "hand_dapg"
 
@@ -68,7 +68,7 @@ class VisualRLConfig:
 
 
 @dataclass(frozen=True)
-class RLConfig:
+class RLConfig(RunSettings):
     """PPO settings and the run's budget."""
 
     timesteps: int = 200_000
@@ -91,20 +91,4 @@ class RLConfig:
     """PPO's clip range"""
     ent_coef: float = 0.0
     """entropy bonus"""
-    device: Literal["auto", "cpu", "cuda"] = "auto"
-    """auto: cuda if present"""
-    eval_every: int = 0
-    """evaluate the student every this many PPO iterations (0: only after the last)"""
-    eval_episodes: int = 0
-    """held-out episodes per evaluation (0: none)"""
-    eval_workers: int = field(default=1, metadata={"flag": "workers", "parse": "workers"})
-    """worker processes for evaluation: a number, or auto for this machine's cores"""
-    eval_seed: int = 10000
-    """first evaluation seed"""
-    seed: int = 0
-    """seed of PPO and the envs"""
-    max_minutes: float | None = None
-    """stop after the PPO iteration that crosses this training time"""
-    tensorboard: bool = field(default=False, metadata={"flag": "log", "choices": {"jsonl": False,
-                                                                                   "tensorboard": True}})
-    """jsonl: metrics.jsonl only; tensorboard: also its scalars and each evaluation's video in RUN/tensorboard/"""
+
