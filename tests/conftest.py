@@ -13,6 +13,7 @@ import signal
 import subprocess
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -70,6 +71,17 @@ def door_dataset(tmp_path_factory, session_cache) -> Path:
     return path
 
 
+@pytest.fixture(autouse=True)
+def sigint_restored(request):
+    """No test leaves this process's Ctrl-C handling changed for the next (said as a warning, then restored)."""
+    before = signal.getsignal(signal.SIGINT)
+    yield
+    after = signal.getsignal(signal.SIGINT)
+    if after is not before:
+        signal.signal(signal.SIGINT, before)
+        warnings.warn(f"{request.node.nodeid} left SIGINT's handler set to {after!r}; restored", stacklevel=1)
+
+
 @pytest.fixture
 def start_cli():
     """Starts a command in a subprocess of its own process group, its stderr read line by line by a thread
@@ -78,8 +90,11 @@ def start_cli():
     started = []
 
     def start(argv: list[str]):
+        # Ctrl-C as in a terminal: the child starts with SIGINT's default action, whatever this process
+        # inherited (an ignored SIGINT stays ignored across exec, and Python then never raises KeyboardInterrupt).
         process = subprocess.Popen(argv, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
-                                   start_new_session=True)
+                                   start_new_session=True,
+                                   preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         started.append(process)
         lines: list[str] = []
         reader = threading.Thread(target=lambda: lines.extend(iter(process.stderr.readline, "")), daemon=True)
