@@ -1,0 +1,246 @@
+"""dexvil.evaluate, value by value: the intervals, the summary, policy adaptation, videos and a run's report.
+
+Real envs at 32×32 with short horizons, the real relocate expert (it succeeds on seed 10000 within 72
+steps), and a real (untrained) student checkpoint for `evaluate_run`.
+"""
+
+import hashlib
+import json
+import math
+
+import imageio_ffmpeg
+import numpy as np
+import pytest
+import torch
+
+from dexvil.evaluate import (
+    _GREEN,
+    _GREY,
+    _RED,
+    EvalSummary,
+    _Onboard,
+    evaluate,
+    evaluate_policy,
+    evaluate_run,
+    seed_bootstrap_interval,
+    summarize,
+    video_frames,
+    wilson_interval,
+)
+from dexvil.experts import load_expert
+from dexvil.rollout import EnvConfig, EpisodeResult, run_episode
+from dexvil.tasks import get_task
+
+
+def _wilson(successes, trials, z):
+    """The Wilson bounds in their other textbook form: (2s + z² ± z·√(z² + 4s(n − s)/n)) / (2(n + z²))."""
+    root = z * math.sqrt(z * z + 4 * successes * (trials - successes) / trials)
+    return ((2 * successes + z * z - root) / (2 * (trials + z * z)),
+            (2 * successes + z * z + root) / (2 * (trials + z * z)))
+
+
+@pytest.mark.parametrize("successes, trials", [(0, 1), (1, 1), (0, 7), (1, 7), (3, 7), (6, 7), (7, 7), (27, 50),
+                                               (999, 1000)])
+def test_wilson_interval_equals_the_textbook_bounds(successes, trials):
+    low, high = _wilson(successes, trials, 1.959964)
+    assert wilson_interval(successes, trials) == pytest.approx((max(0.0, low), min(1.0, high)), abs=1e-12)
+    assert wilson_interval(successes, trials, z=1.0) == pytest.approx(_wilson(successes, trials, 1.0), abs=1e-12)
+    assert 0.0 <= wilson_interval(successes, trials)[0] <= successes / trials <= wilson_interval(successes, trials)[1]
+
+
+def test_wilson_interval_of_no_trials_is_everything():
+    assert wilson_interval(0, 0) == (0.0, 1.0) and wilson_interval(0, 0, z=3.0) == (0.0, 1.0)
+    assert wilson_interval(0, 5)[0] == 0.0 and wilson_interval(5, 5)[1] == 1.0
+
+
+def test_seed_bootstrap_of_one_seed_is_the_binomial_quantiles():
+    # Binomial(100, 0.5): P(X ≤ 39) = 0.018 < 0.025 < P(X ≤ 40) = 0.028, P(X ≤ 59) = 0.972 < 0.975 < 0.982.
+    assert seed_bootstrap_interval([0.5], [100]) == pytest.approx((0.40, 0.60), abs=1e-12)
+    # Binomial(100, 0.9): P(X ≤ 83) = 0.0206, P(X ≤ 84) = 0.0399, P(X ≤ 95) = 0.9763 (P(X ≤ 94) = 0.9424).
+    assert seed_bootstrap_interval([0.9], [100]) == pytest.approx((0.84, 0.95), abs=1e-12)
+
+
+def test_seed_bootstrap_resamples_the_seeds():
+    # Two seeds at 0 and 1: a draw of both "0" seeds (p = 1/4) or both "1" seeds gives 0 or 1.
+    assert seed_bootstrap_interval([0.0, 1.0], [10, 10]) == (0.0, 1.0)
+    # Three seeds at 1/4 over 4 episodes: 12 draws, Binomial(12, 1/4): P(0) = 0.032, P(≤ 5) = 0.946, P(≤ 6) = 0.986.
+    assert seed_bootstrap_interval([0.25, 0.25, 0.25], [4, 4, 4]) == pytest.approx((0.0, 0.5), abs=1e-12)
+
+
+def test_seed_bootstrap_defaults_and_seeding():
+    rates, episodes = [0.3, 0.6, 0.55, 0.8, 0.45, 0.7, 0.5], [37, 41, 53, 29, 60, 44, 35]
+    default = seed_bootstrap_interval(rates, episodes)
+    assert default == seed_bootstrap_interval(rates, episodes, draws=10_000, seed=0)
+    assert default != seed_bootstrap_interval(rates, episodes, draws=10_000, seed=1)
+    assert default != seed_bootstrap_interval(rates, episodes, draws=9_999, seed=0)
+    assert default != seed_bootstrap_interval(rates, episodes, draws=10_001, seed=0)
+    assert isinstance(default[0], float) and isinstance(default[1], float)
+    for rates, episodes in (([], []), ([0.5], [])):
+        with pytest.raises(ValueError, match=r"^Need one episode count per seed, and at least one seed\.$"):
+            seed_bootstrap_interval(rates, episodes)
+
+
+def _result(seed, success, episode_return=1.0, seconds=0.5):
+    return EpisodeResult(seed=seed, success=success, goal_achieved_steps=30 if success else 0,
+                         episode_return=episode_return, length=200, seconds=seconds)
+
+
+def test_summarize_every_field():
+    results = [_result(0, True, 2.0, 1.0), _result(1, False, -1.0, 2.0), _result(2, True, 5.0, 3.0),
+               _result(3, True, 0.0, 6.0)]
+    summary = summarize(results)
+    assert summary == EvalSummary(episodes=4, success_rate=0.75, success_ci95=wilson_interval(3, 4),
+                                  mean_return=1.5, seconds_per_episode=3.0)
+    assert summary.as_dict() == {"episodes": 4, "success_rate": 0.75, "success_ci95": wilson_interval(3, 4),
+                                 "mean_return": 1.5, "seconds_per_episode": 3.0}
+    assert type(summary.mean_return) is float and type(summary.seconds_per_episode) is float
+    with pytest.raises(ValueError, match=r"^No episodes to summarise\.$"):
+        summarize([])
+
+
+class _Both:
+    """Callable and with act/reset: act wins."""
+
+    def __init__(self):
+        self.seen, self.resets = [], 0
+
+    def __call__(self, obs):
+        raise AssertionError("act() is preferred over calling the object")
+
+    def act(self, obs):
+        self.seen.append(sorted(obs))
+        return [0.5, -0.5]
+
+    def reset(self):
+        self.resets += 1
+
+
+def test_onboard_adapts_any_policy():
+    obs = {"rgb": np.zeros(1), "proprio": np.ones(2), "state": np.ones(3)}
+    both = _Both()
+    hidden = _Onboard(both, see_state=False)
+    action = hidden.act(obs)
+    assert action.dtype == np.float32 and action.tolist() == [0.5, -0.5]
+    assert both.seen == [["proprio", "rgb"]]
+    _Onboard(both, see_state=True).act(obs)
+    assert both.seen[-1] == ["proprio", "rgb", "state"]
+    hidden.reset()
+    assert both.resets == 1
+    seen = []
+    plain = _Onboard(lambda o: seen.append(sorted(o)) or np.float64([1.0]), see_state=False)
+    plain.reset()  # a function has no reset: nothing happens
+    assert plain.act(obs).dtype == np.float32 and seen == [["proprio", "rgb"]]
+
+    class NotCallableReset:
+        reset = 3
+
+        def act(self, obs):
+            return [0.0]
+
+    _Onboard(NotCallableReset(), see_state=False).reset()
+    with pytest.raises(TypeError, match=r"^Expected a callable \(observation dict → action\) or an object with "
+                                        r"act\(\), got int\.$"):
+        _Onboard(42, see_state=False)
+    with pytest.raises(TypeError, match="got NotCallableReset"):
+        _Onboard(type("NotCallableReset", (), {"act": 1})(), see_state=False)
+
+
+def zero_relocate(obs):
+    return np.zeros(30, np.float32)
+
+
+def test_evaluate_policy_runs_the_held_out_seeds_with_a_progress_bar(capsys):
+    config = EnvConfig(task="relocate", size=32, horizon=4)
+    summary, results = evaluate_policy(config, _Onboard(zero_relocate, False), 2, seed=21, progress=True)
+    assert [r.seed for r in results] == [21, 22] and [r.length for r in results] == [4, 4]
+    assert summary == summarize(results)
+    assert "eval: 100%" in capsys.readouterr().err
+    _, results = evaluate_policy(config, _Onboard(zero_relocate, False), 1, progress=False)
+    assert [r.seed for r in results] == [10000] and capsys.readouterr().err == ""
+
+
+def test_evaluate_with_one_worker_takes_a_lambda_and_env_options(tmp_path, capsys):
+    summary, results = evaluate(lambda obs: np.zeros(30), "relocate", episodes=2, seed=3, size=32, horizon=5,
+                                progress=False)
+    assert [r.seed for r in results] == [3, 4] and [r.length for r in results] == [5, 5]
+    assert summary.episodes == 2 and summary.success_rate == 0.0 and capsys.readouterr().err == ""
+    expert = load_expert("relocate")
+    summary, results = evaluate(expert, "relocate", episodes=1, size=32, horizon=72, see_state=True,
+                                video=tmp_path / "relocate.mp4", video_episodes=3, progress=False)
+    assert [r.seed for r in results] == [10000] and summary.success_rate == 1.0, "the expert sees the state"
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "relocate.mp4"))
+    assert frames == 72, "one episode recorded: video_episodes is capped at the episodes evaluated"
+    with pytest.raises(KeyError):
+        evaluate(expert, "relocate", episodes=1, size=32, horizon=2, progress=False)  # no state without see_state
+
+
+def test_evaluate_with_workers_checks_that_the_policy_pickles():
+    summary, results = evaluate(zero_relocate, "relocate", episodes=2, seed=5, workers=2, size=32, horizon=3,
+                                progress=False)
+    assert [r.seed for r in results] == [5, 6] and summary.episodes == 2
+    with pytest.raises(ValueError, match=r"^The policy cannot be sent to worker processes \(.*\): define it at module "
+                                         r"level \(not a lambda or a local function\), or evaluate with workers=1\.$"):
+        evaluate(lambda obs: np.zeros(30), "relocate", episodes=2, workers=2, size=32, horizon=3, progress=False)
+
+
+@pytest.mark.parametrize("scale, fps, bar", [(1, 5, 4), (3, 1, 6)])
+def test_video_frames_show_both_views_and_the_verdict_bar(scale, fps, bar):
+    config = EnvConfig(task="relocate", size=32, horizon=72)
+    expert = load_expert("relocate")
+    frames = video_frames(config, expert, [10000], scale=scale, fps=fps, third_person="fixed")
+    views, achieved = [], []
+    env = config.make()
+    result = run_episode(env, expert, 10000, on_step=lambda obs, action, info: (
+        views.append((obs["rgb"][-1], env.render_frame("fixed"))), achieved.append(bool(info["success"]))))
+    env.close()
+    assert result.success and any(achieved) and not all(achieved)
+    assert len(frames) == 72
+    tail = max(1, fps // 2)
+    for t, frame in enumerate(frames):
+        assert frame.shape == (32 * scale + bar, 64 * scale, 3) and frame.dtype == np.uint8
+        student, third = views[t]
+        np.testing.assert_array_equal(frame[:32 * scale:scale, :32 * scale:scale], student)
+        np.testing.assert_array_equal(frame[:32 * scale:scale, 32 * scale::scale], third)
+        colour = _GREEN if t >= 72 - tail else (_GREEN if achieved[t] else _GREY)
+        assert (frame[32 * scale:] == colour).all(), t
+    failed = video_frames(EnvConfig(task="relocate", size=32, horizon=6), _Onboard(zero_relocate, False), [1, 2],
+                          fps=4)
+    assert len(failed) == 12
+    assert [tuple(f[-1, 0]) for f in failed] == [tuple(_GREY)] * 4 + [tuple(_RED)] * 2 + [tuple(_GREY)] * 4 + [
+        tuple(_RED)] * 2
+
+
+@pytest.fixture
+def student_run(tmp_path):
+    from dexvil.models import ModelConfig, VisuomotorPolicy
+    from dexvil.policy import RunConfig, save_checkpoint, write_run_config
+
+    spec = get_task("relocate")
+    model_config = ModelConfig(image_size=32, proprio_dim=spec.proprio_dim, touch_dim=len(spec.touch_sensors),
+                               action_dim=spec.action_dim)
+    torch.manual_seed(0)
+    model = VisuomotorPolicy(model_config)
+    run = tmp_path / "run"
+    write_run_config(run, RunConfig(model=model_config, env=EnvConfig(task="relocate", size=32, horizon=3),
+                                    dataset_env_args={}, train={}))
+    save_checkpoint(run, model, torch.optim.SGD(model.parameters(), lr=0.1), {"epoch": 0})
+    return run
+
+
+def test_evaluate_run_writes_and_reuses_its_report(student_run):
+    sha = hashlib.sha256((student_run / "checkpoint" / "model.safetensors").read_bytes()).hexdigest()
+    report = evaluate_run(student_run, 2, seed=40, progress=False)
+    path = student_run / "eval_seed40_n2.json"
+    assert json.loads(path.read_text()) == json.loads(json.dumps(report)) and path.read_text().endswith("}\n")
+    assert report["run"] == str(student_run) and report["task"] == "relocate" and report["seeds"] == [40, 41]
+    assert report["checkpoint_sha256"] == sha and report["episodes"] == 2
+    assert [e["seed"] for e in report["per_episode"]] == [40, 41] and report["per_episode"][0]["length"] == 3
+    assert set(report) == {"run", "task", "seeds", "episodes", "success_rate", "success_ci95", "mean_return",
+                           "seconds_per_episode", "checkpoint_sha256", "per_episode"}
+    path.write_text(json.dumps({**report, "marker": 1}))
+    assert evaluate_run(student_run, 2, seed=40, progress=False, reuse=True)["marker"] == 1, "same checkpoint: reused"
+    assert "marker" not in evaluate_run(student_run, 2, seed=40, progress=False), "reuse is asked for"
+    path.write_text(json.dumps({**report, "marker": 1, "checkpoint_sha256": "0" * 64}))
+    assert "marker" not in evaluate_run(student_run, 2, seed=40, progress=False, reuse=True), "another checkpoint"
+    assert evaluate_run(student_run, 1, progress=False)["seeds"] == [10000, 10000]
+    assert (student_run / "eval_seed10000_n1.json").is_file()
