@@ -79,6 +79,7 @@ def test_every_sample_is_its_own_step_with_frames_clamped_at_the_episode_start(c
         assert sample["action"].tolist() == [code, -code] and sample["action"].dtype == torch.float32
         assert sample["proprio"].tolist() == [code, code * code, 7.0]
         assert sample["touch"][:3].tolist() == [float(step % 2), 1.0, 0.0] and sample["touch"].shape == (21,)
+        assert sample["touch"].dtype == sample["proprio"].dtype == torch.float32
 
 
 def test_other_camera_raw_touch_and_no_touch(coded):
@@ -89,7 +90,23 @@ def test_other_camera_raw_touch_and_no_touch(coded):
     off = DemoDataset(coded, touch="off")
     assert set(off[0]) == {"rgb", "proprio", "action"} and off.touch_mode == "off"
     assert set(off.batch(torch.tensor([0, 1]))) == {"rgb", "proprio", "action"}
-    assert DemoDataset(coded).touch_mode == "binary" and DemoDataset(coded).device == torch.device("cpu")
+    default = DemoDataset(coded)
+    assert (default.touch_mode, default.frames, default.device) == ("binary", 3, torch.device("cpu"))
+
+
+@pytest.mark.parametrize("device", ["meta", torch.device("meta"), "cpu"])
+def test_every_tensor_lives_on_the_asked_device(coded, device):
+    """The meta device (shapes only) stands in for an accelerator: nothing may stay on the CPU.
+
+    (frame_batch is left out: torch.unique has no meta kernel.)"""
+    data = DemoDataset(coded, frames=2, device=device)
+    assert data.device == torch.device(device)
+    assert data._episode.device == data._stack.device == torch.device(device)
+    indices = torch.tensor([0, 5])
+    for batch in (data.batch(indices), data[3]):
+        for key, value in batch.items():
+            assert value.device == torch.device(device), key
+    assert data.batch(indices)["rgb"].shape == (2, 2, 4, 4, 3)
 
 
 def test_statistics_are_the_train_splits_and_stored_in_the_file(coded):
@@ -107,6 +124,18 @@ def test_statistics_are_the_train_splits_and_stored_in_the_file(coded):
     with h5py.File(coded, "a") as file:
         write_stats(file, {**data.stats, "action_mean": np.float32([1.5, 2.5])}, ["demo_0", "demo_1", "demo_2"])
     assert DemoDataset(coded, split="all").stats["action_mean"].tolist() == [1.5, 2.5]
+
+
+def test_statistics_missing_from_the_file_are_computed_and_stored(coded):
+    with h5py.File(coded, "a") as file:
+        del file["stats"]
+    data = DemoDataset(coded, split="all")
+    with h5py.File(coded) as file:
+        assert file["stats"].attrs["demos"] == '["demo_0", "demo_1", "demo_2"]'
+        stored = {name: file["stats"][name][()] for name in file["stats"]}
+    assert stored.keys() == data.stats.keys() == {"proprio_mean", "proprio_std", "action_mean", "action_std"}
+    for name, value in stored.items():
+        np.testing.assert_array_equal(value, data.stats[name])
 
 
 def test_statistics_of_a_file_without_a_train_split_are_its_own(tmp_path):
@@ -196,6 +225,8 @@ def test_sample_order_is_the_generators(coded):
     assert torch.equal(iid, torch.randperm(len(data), generator=torch.Generator().manual_seed(5)))
     windows = sample_order(data, "windows", 2, torch.Generator().manual_seed(5))
     assert torch.equal(windows, window_order(data.episode_lengths, 2, torch.Generator().manual_seed(5)))
+    with pytest.raises(DatasetError, match=rf"^The window of 3 steps is longer than {coded}'s shortest episode "):
+        sample_order(data, "windows", 3, torch.Generator())
 
 
 def test_check_sampler_bounds(coded):

@@ -7,6 +7,7 @@ steps), and a real (untrained) student checkpoint for `evaluate_run`.
 import hashlib
 import json
 import math
+import os
 
 import imageio_ffmpeg
 import numpy as np
@@ -161,53 +162,87 @@ def test_evaluate_policy_runs_the_held_out_seeds_with_a_progress_bar(capsys):
 
 def test_evaluate_with_one_worker_takes_a_lambda_and_env_options(tmp_path, capsys):
     summary, results = evaluate(lambda obs: np.zeros(30), "relocate", episodes=2, seed=3, size=32, horizon=5,
-                                progress=False)
+                                video=tmp_path / "relocate.mp4", video_episodes=3, progress=False)
     assert [r.seed for r in results] == [3, 4] and [r.length for r in results] == [5, 5]
     assert summary.episodes == 2 and summary.success_rate == 0.0 and capsys.readouterr().err == ""
-    expert = load_expert("relocate")
-    summary, results = evaluate(expert, "relocate", episodes=1, size=32, horizon=72, see_state=True,
-                                video=tmp_path / "relocate.mp4", video_episodes=3, progress=False)
-    assert [r.seed for r in results] == [10000] and summary.success_rate == 1.0, "the expert sees the state"
     frames, _ = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "relocate.mp4"))
-    assert frames == 72, "one episode recorded: video_episodes is capped at the episodes evaluated"
+    assert frames == 10, "two episodes recorded: video_episodes is capped at the episodes evaluated"
+    expert = load_expert("relocate")
+    summary, results = evaluate(expert, "relocate", episodes=1, size=32, horizon=72, see_state=True, progress=False)
+    assert [r.seed for r in results] == [10000] and summary.success_rate == 1.0, "the expert sees the state"
     with pytest.raises(KeyError):
         evaluate(expert, "relocate", episodes=1, size=32, horizon=2, progress=False)  # no state without see_state
 
 
-def test_evaluate_with_workers_checks_that_the_policy_pickles():
-    summary, results = evaluate(zero_relocate, "relocate", episodes=2, seed=5, workers=2, size=32, horizon=3,
+class PidPolicy:
+    """Zero actions; leaves a file named after the process that acted (module level: it pickles)."""
+
+    def __init__(self, folder):
+        self.folder = folder
+
+    def reset(self):
+        pass
+
+    def act(self, obs):
+        (self.folder / str(os.getpid())).touch()
+        return np.zeros(30, np.float32)
+
+
+def test_evaluate_with_workers_acts_in_worker_processes_and_checks_that_the_policy_pickles(tmp_path):
+    summary, results = evaluate(PidPolicy(tmp_path), "relocate", episodes=2, seed=5, workers=2, size=32, horizon=3,
                                 progress=False)
     assert [r.seed for r in results] == [5, 6] and summary.episodes == 2
+    pids = {int(path.name) for path in tmp_path.iterdir()}
+    assert pids and os.getpid() not in pids, "the episodes ran in worker processes"
     with pytest.raises(ValueError, match=r"^The policy cannot be sent to worker processes \(.*\): define it at module "
                                          r"level \(not a lambda or a local function\), or evaluate with workers=1\.$"):
         evaluate(lambda obs: np.zeros(30), "relocate", episodes=2, workers=2, size=32, horizon=3, progress=False)
 
 
-@pytest.mark.parametrize("scale, fps, bar", [(1, 5, 4), (3, 1, 6)])
-def test_video_frames_show_both_views_and_the_verdict_bar(scale, fps, bar):
-    config = EnvConfig(task="relocate", size=32, horizon=72)
-    expert = load_expert("relocate")
-    frames = video_frames(config, expert, [10000], scale=scale, fps=fps, third_person="fixed")
+def test_evaluate_policy_defaults_to_one_process_with_a_progress_bar(tmp_path, capsys):
+    evaluate_policy(EnvConfig(task="relocate", size=32, horizon=2), PidPolicy(tmp_path), 1)
+    assert [path.name for path in tmp_path.iterdir()] == [str(os.getpid())]
+    assert "eval: 100%" in capsys.readouterr().err
+
+
+def _views(config, policy, seed):
+    """Per step: the student's frame, the `fixed` view and whether the goal was achieved, from a plain rollout."""
     views, achieved = [], []
     env = config.make()
-    result = run_episode(env, expert, 10000, on_step=lambda obs, action, info: (
+    result = run_episode(env, policy, seed, on_step=lambda obs, action, info: (
         views.append((obs["rgb"][-1], env.render_frame("fixed"))), achieved.append(bool(info["success"]))))
     env.close()
-    assert result.success and any(achieved) and not all(achieved)
-    assert len(frames) == 72
-    tail = max(1, fps // 2)
-    for t, frame in enumerate(frames):
+    return views, achieved, result.success
+
+
+def _check_frames(frames, views, scale, bar):
+    for frame, (student, third) in zip(frames, views, strict=True):
         assert frame.shape == (32 * scale + bar, 64 * scale, 3) and frame.dtype == np.uint8
-        student, third = views[t]
         np.testing.assert_array_equal(frame[:32 * scale:scale, :32 * scale:scale], student)
         np.testing.assert_array_equal(frame[:32 * scale:scale, 32 * scale::scale], third)
-        colour = _GREEN if t >= 72 - tail else (_GREEN if achieved[t] else _GREY)
-        assert (frame[32 * scale:] == colour).all(), t
-    failed = video_frames(EnvConfig(task="relocate", size=32, horizon=6), _Onboard(zero_relocate, False), [1, 2],
-                          fps=4)
-    assert len(failed) == 12
-    assert [tuple(f[-1, 0]) for f in failed] == [tuple(_GREY)] * 4 + [tuple(_RED)] * 2 + [tuple(_GREY)] * 4 + [
-        tuple(_RED)] * 2
+        assert (frame[32 * scale:] == frame[-1, 0]).all(), "the bar has one colour"
+
+
+def test_video_frames_of_a_success_show_both_views_and_the_verdict_bar():
+    config = EnvConfig(task="relocate", size=32, horizon=72)
+    expert = load_expert("relocate")
+    frames = video_frames(config, expert, [10000], scale=1, fps=5, third_person="fixed")
+    views, achieved, success = _views(config, expert, 10000)
+    assert success and any(achieved) and not all(achieved)
+    _check_frames(frames, views, scale=1, bar=4)  # 32 // 16 = 2 < 4
+    expected = [_GREEN if achieved[t] else _GREY for t in range(70)] + [_GREEN, _GREEN]  # tail: 5 // 2 steps
+    assert [tuple(f[-1, 0]) for f in frames] == [tuple(c) for c in expected]
+
+
+def test_video_frames_of_failures_episode_after_episode():
+    config = EnvConfig(task="relocate", size=32, horizon=6)
+    zero = _Onboard(zero_relocate, False)
+    frames = video_frames(config, zero, [1, 2], scale=3, fps=1)  # tail: max(1, 1 // 2) = 1 step
+    assert len(frames) == 12
+    _check_frames(frames, _views(config, zero, 1)[0] + _views(config, zero, 2)[0], scale=3, bar=6)  # 96 // 16
+    assert [tuple(f[-1, 0]) for f in frames] == ([tuple(_GREY)] * 5 + [tuple(_RED)]) * 2
+    frames = video_frames(config, zero, [1], scale=1, fps=4)
+    assert [tuple(f[-1, 0]) for f in frames] == [tuple(_GREY)] * 4 + [tuple(_RED)] * 2
 
 
 @pytest.fixture
@@ -227,11 +262,12 @@ def student_run(tmp_path):
     return run
 
 
-def test_evaluate_run_writes_and_reuses_its_report(student_run):
+def test_evaluate_run_writes_and_reuses_its_report(student_run, capsys):
     sha = hashlib.sha256((student_run / "checkpoint" / "model.safetensors").read_bytes()).hexdigest()
     report = evaluate_run(student_run, 2, seed=40, progress=False)
     path = student_run / "eval_seed40_n2.json"
     assert json.loads(path.read_text()) == json.loads(json.dumps(report)) and path.read_text().endswith("}\n")
+    assert path.read_text().startswith('{\n  "run": ')  # indented by 2
     assert report["run"] == str(student_run) and report["task"] == "relocate" and report["seeds"] == [40, 41]
     assert report["checkpoint_sha256"] == sha and report["episodes"] == 2
     assert [e["seed"] for e in report["per_episode"]] == [40, 41] and report["per_episode"][0]["length"] == 3
@@ -242,5 +278,42 @@ def test_evaluate_run_writes_and_reuses_its_report(student_run):
     assert "marker" not in evaluate_run(student_run, 2, seed=40, progress=False), "reuse is asked for"
     path.write_text(json.dumps({**report, "marker": 1, "checkpoint_sha256": "0" * 64}))
     assert "marker" not in evaluate_run(student_run, 2, seed=40, progress=False, reuse=True), "another checkpoint"
-    assert evaluate_run(student_run, 1, progress=False)["seeds"] == [10000, 10000]
+    capsys.readouterr()
+    assert evaluate_run(student_run, 1)["seeds"] == [10000, 10000]
+    assert "eval: 100%" in capsys.readouterr().err, "a progress bar by default"
     assert (student_run / "eval_seed10000_n1.json").is_file()
+
+
+def test_evaluate_defaults(capsys):
+    """100 episodes from seed 10000, with a progress bar."""
+    summary, results = evaluate(zero_relocate, "relocate", size=32, horizon=1)
+    assert summary.episodes == 100 and [r.seed for r in results] == list(range(10000, 10100))
+    assert "eval: 100%" in capsys.readouterr().err
+
+
+def test_evaluate_video_defaults(tmp_path):
+    """3 video episodes at 4× scale and 50 fps."""
+    evaluate(zero_relocate, "relocate", episodes=4, size=32, horizon=2, video=tmp_path / "v.mp4", progress=False)
+    reader = imageio_ffmpeg.read_frames(str(tmp_path / "v.mp4"))
+    meta = next(reader)
+    assert meta["size"][0] == (32 + 32) * 4 and meta["fps"] == 50.0  # (the height is padded to 16 pixels by the MP4)
+    rest = list(reader)
+    assert len(rest) == 6, "3 episodes of two steps"
+    width, height = meta["size"]
+    first = np.frombuffer(rest[0], np.uint8).reshape(height, width, 3)[:128:4, 128::4].astype(float)
+    env = EnvConfig(task="relocate", size=32).make()
+    env.reset(seed=10000)
+    fixed, student = env.render_frame("fixed").astype(float), env.render_frame("vil_camera").astype(float)
+    env.close()
+    assert np.abs(first - fixed).mean() < 0.5 * np.abs(first - student).mean(), "the third-person view is `fixed`"
+
+
+def test_video_frames_defaults():
+    frames = video_frames(EnvConfig(task="relocate", size=32, horizon=30), _Onboard(zero_relocate, False), [0])
+    assert frames[0].shape == (136, 256, 3)
+    env = EnvConfig(task="relocate", size=32, horizon=30).make()
+    env.reset(seed=0)
+    np.testing.assert_array_equal(frames[0][:128:4, 128::4], env.render_frame("fixed"))
+    env.close()
+    bars = [tuple(frame[-1, 0]) for frame in frames]
+    assert bars == [tuple(_GREY)] * 5 + [tuple(_RED)] * 25, "the verdict over the last half second at 50 fps"

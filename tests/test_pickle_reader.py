@@ -6,6 +6,7 @@ the test only, and read by the real reader; the published files are read too.
 """
 
 import io
+import pathlib
 import pickle
 import sys
 import types
@@ -76,6 +77,15 @@ def test_the_wrong_number_of_parameters_is_refused(mjrl, count):
         read_mjrl_policy(_policy_pickle(mjrl, params))
 
 
+def test_a_policy_without_parameters_is_refused(mjrl):
+    policy = mjrl.MLP()
+    model = mjrl.FCNetwork()
+    model.__dict__.update(layer_sizes=(3, 4, 5, 2))
+    policy.__dict__.update(model=model)
+    with pytest.raises(UnsafePickleError, match="^Expected 7 trainable parameters, found 0\\.$"):
+        read_mjrl_policy(pickle.dumps(policy, protocol=4))
+
+
 def test_a_missing_parameter_is_refused(mjrl):
     params = list(_weights().values())
     params[3] = None
@@ -133,6 +143,10 @@ def test_rebuild_tensor_reads_views_of_a_flat_storage():
     empty = pickle_reader._rebuild_tensor(storage, 10, (0, 3), (3, 1))
     assert empty.shape == (0, 3)
     np.testing.assert_array_equal(pickle_reader._rebuild_tensor(storage, 9, (), ()), 9.0)
+    # An empty tensor reads nothing, whatever its other dimensions' strides would reach.
+    assert pickle_reader._rebuild_tensor(storage, 0, (0, 5), (1, 3)).shape == (0, 5)
+    # A stride of 0 (torch's expand) repeats an element.
+    np.testing.assert_array_equal(pickle_reader._rebuild_tensor(storage, 7, (2, 3), (0, 1)), [[7, 8, 9], [7, 8, 9]])
 
 
 @pytest.mark.parametrize("offset, size, stride", [(5, (2, 3), (3, 1)), (-1, (2,), (1,)), (0, (2,), (-1,)),
@@ -181,6 +195,24 @@ def test_legacy_storage_blobs_are_read_weights_only():
         pickle_reader._load_storage_blob(_saved(torch.zeros(2)))
 
 
+class _Touches:
+    """Unpickling this (outside weights-only loading) touches a file."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def __reduce__(self):
+        return pathlib.Path.touch, (pathlib.Path(self.path),)
+
+
+def test_a_storage_blob_runs_nothing(tmp_path):
+    marker = tmp_path / "touched"
+    blob = _saved(_Touches(marker))
+    with pytest.raises(pickle.UnpicklingError):
+        pickle_reader._load_storage_blob(blob)
+    assert not marker.exists()
+
+
 def test_tensor_boxes_and_arrays():
     box = pickle_reader._TensorBox(np.ones(2), True, None)
     assert pickle_reader._as_array(box) is box.array and box.args == () and box.state is None
@@ -202,6 +234,7 @@ def test_inert_placeholders_record_and_run_nothing():
 
 def test_dtypes_and_numpy_rebuilders():
     assert pickle_reader._dtype("f4") == np.float32 and pickle_reader._dtype("i8", False, True) == np.int64
+    assert pickle_reader._dtype([("a", "u1"), ("b", "f8")], True).itemsize == 16, "align is passed on"
     with pytest.raises(UnsafePickleError, match="^An array of Python objects is not allowed\\.$"):
         pickle_reader._dtype("O")
     with pytest.raises(UnsafePickleError, match="objects is not allowed"):
