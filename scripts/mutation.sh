@@ -2,7 +2,10 @@
 # Mutation score of five modules (issue 16): evaluate.py, experts/pickle_reader.py, data/dataset.py,
 # rewards.py and the DAgger β schedule (algos/beta.py), each against its own fast subset of the tests.
 # Not part of `make test`. Prints a table per module (mutants, killed, survived, timeout, suspicious,
-# % killed) and a summary table; the survivors' names and diffs are in $WORK/<module>/survivors.txt.
+# % killed) and a summary table; the survivors' names and diffs are in $MUT_WORK/<module>/survivors.txt.
+# "survived" includes mutants that no selected test reaches ("no tests"); "suspicious" includes mutants
+# whose test process crashed (segfault); % killed counts only "killed" (a timeout is not counted as killed).
+# The survivors measured, and why each is left, are listed in docs/mutation.md.
 #
 # Tool: mutmut 3.8.1. It copies the sources and tests into mutants/, puts every mutant of a function behind
 # a trampoline chosen by an environment variable, and runs only the tests that reach the mutated function,
@@ -34,7 +37,11 @@ export MUJOCO_GL="${MUJOCO_GL:-egl}"
 mkdir -p "$MUT_WORK"
 MUT_WORK="$(cd "$MUT_WORK" && pwd)"
 
-# Each module and the tests that must kill its mutants (pytest arguments, one per line in setup.cfg).
+# Each module and the tests that must kill its mutants (pytest arguments, one per line in setup.cfg): the new
+# value-level test file of each module plus the existing tests that are fast (seconds); left out are those
+# that collect a dataset or run many expert episodes (test_collect.py's door_dataset fixture, the success-rate
+# tests of test_experts.py, test_rollout.py's parallel video), which every mutant of a function they reach
+# would rerun.
 declare -A SOURCE=(
     [evaluate]=src/dexvil/evaluate.py
     [pickle_reader]=src/dexvil/experts/pickle_reader.py
@@ -45,8 +52,7 @@ declare -A SOURCE=(
 declare -A TESTS=(
     [evaluate]="tests/test_evaluate_stats.py
 tests/test_rollout.py::test_seed_bootstrap_interval
-tests/test_rollout.py::test_wilson_interval_against_hand_computed_values
-tests/test_rollout.py::test_evaluate_any_policy_in_parallel_with_video"
+tests/test_rollout.py::test_wilson_interval_against_hand_computed_values"
     [pickle_reader]="tests/test_pickle_reader.py
 tests/test_experts.py
 -k

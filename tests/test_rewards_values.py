@@ -100,6 +100,24 @@ def test_dropped_pen_is_penalised():
     env.close()
 
 
+def test_pen_bonuses_need_both_position_and_orientation():
+    env = _state_env("pen")
+    model, data = env.unwrapped.model, env.unwrapped.data
+    model.body_quat[model.body("target").id] = data.xquat[model.body("Object").id]  # the goal: the pen's orientation
+    mujoco.mj_forward(model, data)
+    pen = _body(model, data, "Object")
+    distance = np.linalg.norm(pen - _site(model, data, "eps_ball"))
+    assert distance < 0.075 and pen[2] > 0.075
+    assert pen_reward(model, data) == pytest.approx(-distance + 1.0 + 10.0 + 50.0, abs=1e-9)  # at the goal, aligned
+    slide = next(j for j in (model.joint(n).id for n in ("OBJTx", "OBJTy", "OBJTz")) if abs(data.xaxis[j][2]) > 0.9)
+    data.qpos[model.jnt_qposadr[slide]] -= (pen[2] - 0.07) / data.xaxis[slide][2]  # aligned, but dropped
+    mujoco.mj_forward(model, data)
+    distance = np.linalg.norm(_body(model, data, "Object") - _site(model, data, "eps_ball"))
+    assert distance > 0.075
+    assert pen_reward(model, data) == pytest.approx(-distance + 1.0 - 5.0, abs=1e-9), "no bonus away from the goal"
+    env.close()
+
+
 def test_relocate_reward_of_a_resting_and_of_a_lifted_ball():
     env = _state_env("relocate")
     model, data = env.unwrapped.model, env.unwrapped.data
