@@ -23,6 +23,7 @@ from dexvil.evaluate import (
     evaluate,
     evaluate_policy,
     evaluate_run,
+    record_video,
     seed_bootstrap_interval,
     summarize,
     video_frames,
@@ -306,6 +307,24 @@ def test_evaluate_video_defaults(tmp_path):
     fixed, student = env.render_frame("fixed").astype(float), env.render_frame("vil_camera").astype(float)
     env.close()
     assert np.abs(first - fixed).mean() < 0.5 * np.abs(first - student).mean(), "the third-person view is `fixed`"
+
+
+def test_record_video_passes_scale_view_and_fps_on(tmp_path):
+    config = EnvConfig(task="relocate", size=32, horizon=3)
+    path = record_video(config, _Onboard(zero_relocate, False), [7], tmp_path / "v.mp4", scale=2, fps=10,
+                        third_person="close")
+    assert path == tmp_path / "v.mp4"
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = next(reader)
+    assert meta["size"] == (128, 80) and meta["fps"] == 10.0  # 32·2 + 4 = 68 rows, padded to 80 by the MP4
+    frame = np.frombuffer(next(reader), np.uint8).reshape(80, 128, 3).astype(float)
+    right = frame[:64, 64:].reshape(32, 2, 32, 2, 3).mean((1, 3))  # back to 32×32 (the MP4 is lossy)
+    env = config.make()
+    env.reset(seed=7)
+    views = {camera: env.render_frame(camera).astype(float) for camera in ("close", "fixed", "vil_camera")}
+    env.close()
+    error = {camera: np.abs(right - view).mean() for camera, view in views.items()}
+    assert error["close"] < 0.8 * min(error["fixed"], error["vil_camera"]), error
 
 
 def test_video_frames_defaults():
