@@ -248,8 +248,9 @@ def test_video_frames_of_failures_episode_after_episode():
 
 @pytest.fixture
 def student_run(tmp_path):
+    from dexvil.config import RunConfig, write_run_config
     from dexvil.models import ModelConfig, VisuomotorPolicy
-    from dexvil.policy import RunConfig, save_checkpoint, write_run_config
+    from dexvil.policy import save_checkpoint
 
     spec = get_task("relocate")
     model_config = ModelConfig(image_size=32, proprio_dim=spec.proprio_dim, touch_dim=len(spec.touch_sensors),
