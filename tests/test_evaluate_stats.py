@@ -201,7 +201,7 @@ def test_evaluate_with_workers_acts_in_worker_processes_and_checks_that_the_poli
 
 
 def test_evaluate_policy_defaults_to_one_process_with_a_progress_bar(tmp_path, capsys):
-    evaluate_policy(EnvConfig(task="relocate", size=32, horizon=2), PidPolicy(tmp_path), 1)
+    evaluate_policy(EnvConfig(task="relocate", size=32, horizon=2), PidPolicy(tmp_path), 2)  # (one runs here anyway)
     assert [path.name for path in tmp_path.iterdir()] == [str(os.getpid())]
     assert "eval: 100%" in capsys.readouterr().err
 
@@ -275,10 +275,12 @@ def test_evaluate_run_writes_and_reuses_its_report(student_run, capsys):
     assert set(report) == {"run", "task", "seeds", "episodes", "success_rate", "success_ci95", "mean_return",
                            "seconds_per_episode", "checkpoint_sha256", "per_episode"}
     path.write_text(json.dumps({**report, "marker": 1}))
+    capsys.readouterr()
     assert evaluate_run(student_run, 2, seed=40, progress=False, reuse=True)["marker"] == 1, "same checkpoint: reused"
     assert "marker" not in evaluate_run(student_run, 2, seed=40, progress=False), "reuse is asked for"
     path.write_text(json.dumps({**report, "marker": 1, "checkpoint_sha256": "0" * 64}))
     assert "marker" not in evaluate_run(student_run, 2, seed=40, progress=False, reuse=True), "another checkpoint"
+    assert capsys.readouterr().err == "", "progress=False: no progress bar"
     capsys.readouterr()
     assert evaluate_run(student_run, 1)["seeds"] == [10000, 10000]
     assert "eval: 100%" in capsys.readouterr().err, "a progress bar by default"
@@ -297,11 +299,10 @@ def test_evaluate_video_defaults(tmp_path):
     evaluate(zero_relocate, "relocate", episodes=4, size=32, horizon=2, video=tmp_path / "v.mp4", progress=False)
     reader = imageio_ffmpeg.read_frames(str(tmp_path / "v.mp4"))
     meta = next(reader)
-    assert meta["size"][0] == (32 + 32) * 4 and meta["fps"] == 50.0  # (the height is padded to 16 pixels by the MP4)
+    assert meta["size"] == (256, 144) and meta["fps"] == 50.0  # 32·4 + 8 = 136 rows, resized to 144 by the MP4
     rest = list(reader)
     assert len(rest) == 6, "3 episodes of two steps"
-    width, height = meta["size"]
-    first = np.frombuffer(rest[0], np.uint8).reshape(height, width, 3)[:128:4, 128::4].astype(float)
+    first = _unresized(rest[0], (144, 256), 136)[:128:4, 128::4]
     env = EnvConfig(task="relocate", size=32).make()
     env.reset(seed=10000)
     fixed, student = env.render_frame("fixed").astype(float), env.render_frame("vil_camera").astype(float)
@@ -309,22 +310,30 @@ def test_evaluate_video_defaults(tmp_path):
     assert np.abs(first - fixed).mean() < 0.5 * np.abs(first - student).mean(), "the third-person view is `fixed`"
 
 
+def _unresized(raw, size, height):
+    """An MP4 frame with its rows back to `height` (imageio resizes frames to a multiple of 16 rows)."""
+    frame = np.frombuffer(raw, np.uint8).reshape(*size, 3).astype(float)
+    return frame[np.minimum(((np.arange(height) + 0.5) * size[0] / height).astype(int), size[0] - 1)]
+
+
 def test_record_video_passes_scale_view_and_fps_on(tmp_path):
-    config = EnvConfig(task="relocate", size=32, horizon=3)
+    config = EnvConfig(task="relocate", size=32, horizon=8)
     path = record_video(config, _Onboard(zero_relocate, False), [7], tmp_path / "v.mp4", scale=2, fps=10,
                         third_person="close")
     assert path == tmp_path / "v.mp4"
     reader = imageio_ffmpeg.read_frames(str(path))
     meta = next(reader)
-    assert meta["size"] == (128, 80) and meta["fps"] == 10.0  # 32·2 + 4 = 68 rows, padded to 80 by the MP4
-    frame = np.frombuffer(next(reader), np.uint8).reshape(80, 128, 3).astype(float)
-    right = frame[:64, 64:].reshape(32, 2, 32, 2, 3).mean((1, 3))  # back to 32×32 (the MP4 is lossy)
+    assert meta["size"] == (128, 80) and meta["fps"] == 10.0  # 32·2 + 4 = 68 rows, resized to 80 by the MP4
+    frames = [_unresized(raw, (80, 128), 68) for raw in reader]
+    right = frames[0][:64, 64:].reshape(32, 2, 32, 2, 3).mean((1, 3))  # back to 32×32 (the MP4 is lossy)
     env = config.make()
     env.reset(seed=7)
     views = {camera: env.render_frame(camera).astype(float) for camera in ("close", "fixed", "vil_camera")}
     env.close()
     error = {camera: np.abs(right - view).mean() for camera, view in views.items()}
     assert error["close"] < 0.8 * min(error["fixed"], error["vil_camera"]), error
+    red = [bool(np.abs(frame[66, 64] - _RED).max() < 40) for frame in frames]  # the bar: rows 64-67
+    assert red == [False] * 3 + [True] * 5, "the verdict over the last half second (5 frames) at 10 fps"
 
 
 def test_video_frames_defaults():
