@@ -287,3 +287,11 @@ def test_published_door_expert_sizes(experts_dir):
     assert {name: None if value is None else value.shape for name, value in weights.items()} == {
         "W0": (32, 39), "b0": (32,), "W1": (32, 32), "b1": (32,), "W2": (28, 32), "b2": (28,), "log_std": (28,),
         "in_shift": (39,), "in_scale": (39,), "out_shift": (28,), "out_scale": (28,)}
+
+
+def test_an_mjrl_object_pickled_without_its_state_is_refused_in_one_sentence():
+    from dexvil.experts.pickle_reader import UnsafePickleError, read_mjrl_policy
+
+    # NEWOBJ without BUILD: the placeholder's __init__ never runs, so it has no state at all.
+    with pytest.raises(UnsafePickleError, match=r"^The file holds no mjrl policy\.$"):
+        read_mjrl_policy(b"\x80\x02cmjrl.policies.gaussian_mlp\nMLP\n)\x81.")

@@ -169,9 +169,10 @@ class _RestrictedUnpickler(pickle.Unpickler):
 
 
 def _state(obj: Any, what: str) -> dict[str, Any]:
-    if not isinstance(obj, Inert) or not isinstance(obj.state, dict):
+    state = getattr(obj, "state", None)  # an object made by NEWOBJ without BUILD never ran __init__
+    if not isinstance(obj, Inert) or not isinstance(state, dict):
         raise UnsafePickleError(f"The file holds no mjrl {what}.")
-    return obj.state
+    return state
 
 
 def read_mjrl_policy(data: bytes) -> dict[str, np.ndarray | None]:
