@@ -269,15 +269,16 @@ def test_killed_worker_is_reported_and_its_episode_retried(tmp_path, start_colle
 
 def test_ctrl_c_saves_finished_episodes_and_says_how_to_resume(tmp_path, start_collect):
     path = tmp_path / "interrupted.hdf5"
-    process, lines, reader = start_collect(path, 8)
+    # 40 episodes: far more than can finish between the first progress line and the signal, however light the load.
+    process, lines, reader = start_collect(path, 40)
     _wait_for_progress(process, lines, 1)
     process.send_signal(signal.SIGINT)
-    assert process.wait(timeout=60) == 130
+    assert process.wait(timeout=60) == 130, "".join(lines)
     reader.join(timeout=10)
     saved = inspect_dataset(path)
-    assert f"dexvil: interrupted: {saved.episodes} of 8 episodes are saved in {path}; rerun the same command to resume." \
-        in "".join(lines)
-    assert 1 <= saved.episodes < 8 and not saved.broken
+    assert f"dexvil: interrupted: {saved.episodes} of 40 episodes are saved in {path}; rerun the same command to " \
+           "resume." in "".join(lines)
+    assert 1 <= saved.episodes < 40 and not saved.broken
 
 
 def test_killed_parent_leaves_a_readable_file_and_rerun_resumes(tmp_path, start_collect):
