@@ -47,18 +47,22 @@ def named_algorithm(argv: list[str]) -> list[str]:
 
 
 def _stored_algorithm(path: Path) -> str:
+    return _stored_run(path).algo
+
+
+def _stored_run(path: Path):
+    """The run config that `--config` names: RUN or RUN/config.json."""
     from dexvil.config import read_run_config
 
-    return read_run_config(path.parent if path.name == "config.json" else path).algo
+    return read_run_config(path.parent if path.name == "config.json" else path)
 
 
 def config_defaults(path: Path, algorithm: str) -> dict:
     """The flag values of a stored run (RUN or RUN/config.json): its algorithm's, student's and trainer's."""
     from dexvil.algos import algorithm_options, trainer_options
     from dexvil.cli_args import flag_values
-    from dexvil.config import read_run_config
 
-    run = read_run_config(path.parent if path.name == "config.json" else path)
+    run = _stored_run(path)
     if run.algo != algorithm:
         raise ConfigError(f"{path} is a {run.algo} run, not {algorithm}: run `dexvil train {run.algo} --config {path}`.")
     return {**flag_values(algorithm_options(run)), **flag_values(run.options()), **dict(run.model.encoder_options),

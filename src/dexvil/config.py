@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import typing
 from collections.abc import Mapping
-from dataclasses import MISSING, asdict, dataclass, field, fields, is_dataclass
+from dataclasses import asdict, dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Literal
 
@@ -301,10 +301,6 @@ def from_fields(cls: type, values: Mapping[str, Any]) -> Any:
             value = tuple(value)
         built[name] = value
     return cls(**built)
-
-
-def required_fields(cls: type) -> list[str]:
-    return [f.name for f in fields(cls) if f.init and f.default is MISSING and f.default_factory is MISSING]
 
 
 def _as_dict(value: Any) -> dict:

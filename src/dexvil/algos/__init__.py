@@ -103,17 +103,22 @@ def trainer_options(run: RunConfig) -> Any:
     return from_fields(ALGORITHMS.get(run.algo).trainer, run.train)
 
 
-def dataset_env_args(options: Any) -> dict[str, Any]:
-    """The env_args of the dataset that `options.dataset` names."""
+def read_dataset_env_args(path: Path | str) -> dict[str, Any]:
+    """The env_args of the dataset at `path`."""
     from dexvil.data.hdf5 import open_hdf5, read_env_args
 
-    with open_hdf5(Path(options.dataset)) as file:
+    with open_hdf5(Path(path)) as file:
         return read_env_args(file)
+
+
+def dataset_env_args(options: Any) -> dict[str, Any]:
+    """The env_args of the dataset that `options.dataset` names."""
+    return read_dataset_env_args(options.dataset)
 
 
 def _dagger_env_args(options: DaggerConfig) -> Mapping[str, Any]:
     if options.init_dataset:
-        return dataset_env_args(BCConfig(dataset=options.init_dataset))
+        return read_dataset_env_args(options.init_dataset)
     return task_env_args(options.task, options.size, options.camera)
 
 

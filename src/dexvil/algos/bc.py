@@ -24,20 +24,19 @@ import torch
 from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
-from dexvil.algos import TrainResult, algorithm_options
+from dexvil.algos import TrainResult, algorithm_options, compose
 from dexvil.algos.configs import BCConfig
 from dexvil.config import (
     CheckpointError,
     PolicyOptions,
     RunConfig,
     TrainConfig,
-    compose_run_config,
     from_fields,
     read_run_config,
     write_run_config,
 )
 from dexvil.data.dataset import DemoDataset, check_sampler, sample_order
-from dexvil.data.hdf5 import DatasetError, episode_lengths, open_hdf5, read_env_args
+from dexvil.data.hdf5 import DatasetError, episode_lengths, open_hdf5
 from dexvil.devices import resolve_device
 from dexvil.distributed import join_group
 from dexvil.errors import ConfigError, DexvilError
@@ -87,10 +86,7 @@ def train_bc(
     receives each epoch's metrics (on rank 0); `clock` (seconds) measures training time, which
     `max_minutes` bounds.
     """
-    options, config = options or PolicyOptions(), config or TrainConfig()
-    with open_hdf5(Path(dataset)) as file:
-        env_args = read_env_args(file)
-    run = compose_run_config("bc", BCConfig(dataset=str(dataset)), options, config, env_args)
+    run = compose("bc", BCConfig(dataset=str(dataset)), options or PolicyOptions(), config or TrainConfig())
     return fit(run, Path(dataset), out, resume=resume, progress=progress, on_epoch=on_epoch, clock=clock)
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from dexvil.algos import TrainResult, algorithm_options, trainer_options
+from dexvil.algos import TrainResult, algorithm_options, read_dataset_env_args, trainer_options
 from dexvil.algos.bc import fit
 from dexvil.algos.configs import DaggerConfig
 from dexvil.collect import CollectConfig
@@ -127,9 +127,7 @@ def run_dagger(
                 round_train = replace(train, epochs=base + config.epochs_per_round * round_index,
                                       eval_episodes=config.eval_episodes, eval_seed=config.eval_seed,
                                       eval_workers=config.workers)
-                with open_hdf5(dataset) as file:
-                    env_args = read_env_args(file)
-                run = compose_run_config("dagger", config, options, round_train, env_args)
+                run = compose_run_config("dagger", config, options, round_train, read_dataset_env_args(dataset))
                 result = fit(run, dataset, out, resume=(out / "config.json").exists(), progress=progress)
             with open_hdf5(dataset) as file:
                 finished = [demo_index(name) for name in completed_demos(file)] + rejected_episodes(file)
