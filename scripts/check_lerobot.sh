@@ -17,23 +17,17 @@ REQUIREMENTS=(
     "datasets>=4.0.0,<5.0.0" "huggingface-hub>=0.34.2,<0.36.0" "av>=15.0.0,<16.0.0" "packaging>=24.2,<26.0"
     "accelerate>=1.10.0,<2.0.0" "torchcodec==0.17.0" "h5py>=3.10"
 )
-STAMP="$VENV/.dexvil-check-lerobot"
 WANTED="torch==2.14.1 torchvision==0.29.1 lerobot==0.4.4 ${REQUIREMENTS[*]}"
 
-if [ ! -x "$ROOT/.venv/bin/dexvil" ]; then
-    echo "check_lerobot: no dexvil venv at $ROOT/.venv: run 'make install' first." >&2
-    exit 2
-fi
-if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$WANTED" ]; then
-    echo "== building the LeRobot venv in $VENV (pip's output: $VENV/pip.log; it reports lerobot's pins as unmet)"
-    rm -rf "$VENV"
-    "$PYTHON311" -m venv "$VENV"
+build() {  # pip's output goes to $VENV/pip.log (it reports lerobot's pins as unmet)
     pip() { "$VENV/bin/pip" install "$@" >> "$VENV/pip.log" 2>&1 || { tail -20 "$VENV/pip.log"; exit 1; }; }
     pip torch==2.14.1 torchvision==0.29.1
     pip --no-deps lerobot==0.4.4
     pip "${REQUIREMENTS[@]}"
-    echo "$WANTED" > "$STAMP"
-fi
+}
+# shellcheck source=side_venv.sh
+source "$ROOT/scripts/side_venv.sh"
+side_venv check-lerobot "$VENV" "$WANTED" build
 if ! "$VENV/bin/python" -c "import sys, torchcodec; sys.exit(torchcodec.ffmpeg_major_version is None)"; then
     echo "== installing FFmpeg's shared libraries for torchcodec"
     apt-get update -q > /dev/null

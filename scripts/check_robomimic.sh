@@ -40,25 +40,19 @@ with open(sys.argv[1], "rb") as file:
 print("\n".join(r for r in requirements if re.split(r"[<>=!~;\[ ]", r)[0].lower() != "torch"))' \
     "$ROOT/pyproject.toml")
 TORCH=(torch==2.14.1 torchvision==0.29.1)
-STAMP="$VENV/.dexvil-check-robomimic"
 WANTED="${TORCH[*]} robomimic==0.3.0 ${ROBOMIMIC_REQUIREMENTS[*]} dexvil ${DEXVIL_REQUIREMENTS[*]}"
 
-if [ ! -x "$ROOT/.venv/bin/dexvil" ]; then
-    echo "check_robomimic: no dexvil venv at $ROOT/.venv: run 'make install' first." >&2
-    exit 2
-fi
-if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$WANTED" ]; then
-    echo "== building the robomimic venv in $VENV"
-    rm -rf "$VENV"
-    "$PYTHON311" -m venv "$VENV"
+build() {
     "$VENV/bin/pip" install --quiet "${TORCH[@]}"
     "$VENV/bin/pip" install --quiet --no-deps robomimic==0.3.0
     "$VENV/bin/pip" install --quiet --no-deps -e "$ROOT"
     "$VENV/bin/pip" install --quiet "${TORCH[@]}" "${ROBOMIMIC_REQUIREMENTS[@]}" "${DEXVIL_REQUIREMENTS[@]}"
     # robomimic's own step: a private macros file (it warns in every process that imports it without one).
     "$VENV/bin/python" -m robomimic.scripts.setup_macros > /dev/null
-    echo "$WANTED" > "$STAMP"
-fi
+}
+# shellcheck source=side_venv.sh
+source "$ROOT/scripts/side_venv.sh"
+side_venv check-robomimic "$VENV" "$WANTED" build
 
 # The experts come from their public URLs, or from a local mirror named by DEXVIL_EXPERTS_URL (as for dexvil).
 export MUJOCO_GL="${MUJOCO_GL:-egl}"

@@ -439,7 +439,7 @@ def test_ctrl_c_during_render_keeps_rendered_episodes_and_the_rerun_resumes(tmp_
     process, lines, reader = start_cli(argv)
     wait_for_line(process, lines, "| 1/4", timeout=300)
     process.send_signal(signal.SIGINT)
-    assert process.wait(timeout=60) == 130
+    assert process.wait(timeout=60) == 130, "".join(lines)
     reader.join(timeout=10)
     saved = inspect_dataset(out)
     assert f"dexvil: interrupted: {saved.episodes} of 4 episodes are rendered in {out}; rerun the same command " \

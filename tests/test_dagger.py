@@ -141,7 +141,7 @@ def test_ctrl_c_during_dagger_says_how_to_resume_and_the_rerun_finishes(tmp_path
     process, lines, reader = start_cli(argv)
     wait_for_line(process, lines, "round 1 rollouts", timeout=400)  # round 0 is finished
     process.send_signal(signal.SIGINT)
-    assert process.wait(timeout=120) == 130
+    assert process.wait(timeout=120) == 130, "".join(lines)
     reader.join(timeout=10)
     assert f"dexvil: interrupted in round 1: the finished rounds, that round's finished episodes and its last " \
            f"checkpoint are in {out}; rerun the same command to resume." in "".join(lines)

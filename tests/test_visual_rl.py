@@ -90,7 +90,7 @@ def test_ctrl_c_during_ppo_keeps_the_last_iteration_and_resume_continues(tmp_pat
     process, lines, reader = start_cli([*argv, "--timesteps", "100000"])
     wait_for_line(process, lines, "| 64/100000", timeout=400)  # two PPO iterations, two checkpoints
     process.send_signal(signal.SIGINT)
-    assert process.wait(timeout=120) == 130
+    assert process.wait(timeout=120) == 130, "".join(lines)
     reader.join(timeout=10)
     text = "".join(lines)
     assert f"is in {out}; rerun with --resume to continue." in text and "dexvil: interrupted: the last checkpoint" in text

@@ -18,6 +18,7 @@ from dexvil.cli_args import worker_count
 from dexvil.cli_train import add_train_parser, config_defaults, named_algorithm
 from dexvil.errors import DexvilError
 from dexvil.experts.manifest import DEFAULT_VARIANT, VARIANTS
+from dexvil.interrupts import interrupts_kept
 from dexvil.tasks import TASKS
 from dexvil.workers import EXECUTOR_VARIABLE, EXECUTORS, available_cores
 
@@ -41,7 +42,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     settings = {"MUJOCO_GL": args.gl, EXECUTOR_VARIABLE: args.executor, "RAY_ADDRESS": args.ray_address}
     try:
-        with _environment({key: value for key, value in settings.items() if value}):
+        with interrupts_kept(), _environment({key: value for key, value in settings.items() if value}):
             return args.handler(args) or 0
     except KeyboardInterrupt as interrupt:
         print(f"dexvil: {interrupt or 'interrupted.'}", file=sys.stderr)
