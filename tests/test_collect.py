@@ -432,19 +432,19 @@ def test_format_version_1_files_read_and_resume_as_version_2(door_dataset, tmp_p
 
 def test_ctrl_c_during_render_keeps_rendered_episodes_and_the_rerun_resumes(tmp_path, start_cli):
     source = tmp_path / "source.hdf5"
-    collect(CollectConfig(task="door", episodes=4, out=source, size=SIZE, workers=2), progress=False)
+    collect(CollectConfig(task="door", episodes=8, out=source, size=SIZE, workers=2), progress=False)
     out = tmp_path / "views.hdf5"
     argv = [sys.executable, "-m", "dexvil", "render", "--dataset", str(source), "--out", str(out), "--camera",
-            "fixed", "--size", "96", "--quality", "paper", "--workers", "1"]
+            "fixed", "--size", "32", "--workers", "1"]  # ~1 s per episode
     process, lines, reader = start_cli(argv)
-    wait_for_line(process, lines, "| 1/4", timeout=300)
+    wait_for_line(process, lines, "| 1/8", timeout=300)  # ends when the bar moves on: most are left
     process.send_signal(signal.SIGINT)
     assert process.wait(timeout=60) == 130, "".join(lines)
     reader.join(timeout=10)
     saved = inspect_dataset(out)
-    assert f"dexvil: interrupted: {saved.episodes} of 4 episodes are rendered in {out}; rerun the same command " \
+    assert f"dexvil: interrupted: {saved.episodes} of 8 episodes are rendered in {out}; rerun the same command " \
            "to resume." in "".join(lines)
-    assert 1 <= saved.episodes < 4 and not saved.broken
+    assert 1 <= saved.episodes < 8 and not saved.broken
     rerun = subprocess.run(argv, capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr
-    assert f"{4 - saved.episodes} episodes rendered" in rerun.stdout and inspect_dataset(out).episodes == 4
+    assert f"{8 - saved.episodes} episodes rendered" in rerun.stdout and inspect_dataset(out).episodes == 8

@@ -31,7 +31,7 @@ def ctrl_c_in_a_finalizer() -> float:
     finalizer = SlowFinalizer(0.4)
     del finalizer
     start = time.monotonic()
-    time.sleep(3)
+    time.sleep(1.5)
     return time.monotonic() - start
 
 
@@ -40,7 +40,7 @@ def test_without_the_guard_python_drops_a_ctrl_c_raised_in_a_finalizer():
     seen = []
     previous, sys.unraisablehook = sys.unraisablehook, seen.append
     try:
-        assert ctrl_c_in_a_finalizer() >= 3
+        assert ctrl_c_in_a_finalizer() >= 1.5
     finally:
         sys.unraisablehook = previous
     assert [unraisable.exc_type for unraisable in seen] == [KeyboardInterrupt]
@@ -51,7 +51,7 @@ def test_a_ctrl_c_dropped_in_a_finalizer_is_raised_again_in_ordinary_code():
     with pytest.raises(KeyboardInterrupt), interrupts_kept():
         ctrl_c_in_a_finalizer()
         pytest.fail("the interrupt was lost")
-    assert time.monotonic() - start < 1.5, "raised again right after the finalizer returned"
+    assert time.monotonic() - start < 1.2, "raised again right after the finalizer returned"
 
 
 def test_other_unraisable_errors_still_reach_the_previous_hook_and_the_hook_is_restored():

@@ -107,7 +107,7 @@ def test_a_worker_that_hangs_while_starting_is_a_clear_error():
     start = time.perf_counter()
     with pytest.raises(WorkerError, match=r"A worker did not start within 1 s .*retry with --workers 1"):
         list(run_jobs(square_after_steps, env_that_hangs, None, range(2), workers=2, startup_timeout=1.0))
-    assert time.perf_counter() - start < 30, "the hung workers are stopped, not waited for"
+    assert time.perf_counter() - start < 8, "the hung workers are stopped at once, not waited for"
 
 
 def shout_unless_b(env, suffix, key):

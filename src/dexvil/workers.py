@@ -42,6 +42,8 @@ class _Worker:
     process: multiprocessing.Process
     connection: Connection
     key: Hashable | None = None
+    ready: bool = False
+    """It has built its env and waits for jobs."""
 
 
 def available_cores() -> int:
@@ -226,12 +228,14 @@ def _wait_until_ready(pool: list[_Worker], timeout: float) -> None:
             ) from None
         if status != "ready":
             raise WorkerError(f"A worker could not build its env: {detail}")
+        worker.ready = True
 
 
 def _stop(pool: list[_Worker]) -> None:
-    """Idle workers are asked to stop; busy ones (an interrupted run) are terminated at once."""
+    """Idle workers are asked to stop; busy ones (an interrupted run) and those still starting are terminated
+    at once."""
     for worker in pool:
-        if worker.key is not None:
+        if worker.key is not None or not worker.ready:
             worker.process.terminate()
             continue
         try:
