@@ -8,6 +8,7 @@ import hashlib
 import json
 import math
 import os
+from dataclasses import replace
 
 import imageio_ffmpeg
 import numpy as np
@@ -23,8 +24,10 @@ from dexvil.evaluate import (
     evaluate,
     evaluate_policy,
     evaluate_run,
+    evaluate_student,
     record_video,
     seed_bootstrap_interval,
+    student_video,
     summarize,
     video_frames,
     wilson_interval,
@@ -246,17 +249,62 @@ def test_video_frames_of_failures_episode_after_episode():
     assert [tuple(f[-1, 0]) for f in frames] == [tuple(_GREY)] * 4 + [tuple(_RED)] * 2
 
 
-@pytest.fixture
-def student_run(tmp_path):
-    from dexvil.config import RunConfig, write_run_config
+def _untrained_student():
     from dexvil.models import ModelConfig, VisuomotorPolicy
-    from dexvil.policy import save_checkpoint
 
     spec = get_task("relocate")
     model_config = ModelConfig(image_size=32, proprio_dim=spec.proprio_dim, touch_dim=len(spec.touch_sensors),
                                action_dim=spec.action_dim)
     torch.manual_seed(0)
-    model = VisuomotorPolicy(model_config)
+    return model_config, VisuomotorPolicy(model_config)
+
+
+def _same_weights(a, b) -> bool:
+    return all(torch.equal(x, y) for x, y in zip(a.state_dict().values(), b.state_dict().values(), strict=True))
+
+
+def test_evaluate_student_and_its_video_roll_out_the_network_as_a_student_policy(capsys, monkeypatch):
+    import dexvil.evaluate
+    from dexvil.policy import StudentPolicy
+
+    calls = []
+
+    def spy(real):
+        """`real`, its arguments recorded (the rollouts below are real; sparse rewards cannot tell seeds apart)."""
+        def call(*args, **kwargs):
+            calls.append((args, kwargs))
+            return real(*args, **kwargs)
+        return call
+
+    monkeypatch.setattr(dexvil.evaluate, "evaluate_policy", spy(evaluate_policy))
+    monkeypatch.setattr(dexvil.evaluate, "video_frames", spy(video_frames))
+    _, model = _untrained_student()
+    config = EnvConfig(task="relocate", size=32, horizon=14)
+    summary = evaluate_student(model, config, 2, seed=40, workers=1)
+    (args, kwargs), = calls
+    assert args[0] == config and args[2] == 2 and kwargs == {"seed": 40, "workers": 1, "progress": False}
+    assert isinstance(args[1], StudentPolicy) and _same_weights(args[1].model, model)
+    expected = evaluate_policy(config, args[1], 2, seed=40, progress=False)[0]
+    assert summary == replace(expected, seconds_per_episode=summary.seconds_per_episode)
+    assert capsys.readouterr().err == "", "no bar by default"
+    evaluate_student(model, config, 1, seed=40, workers=2, progress=True)
+    assert calls[-1][1] == {"seed": 40, "workers": 2, "progress": True}
+    assert "eval: 100%" in capsys.readouterr().err
+    frames = student_video(model, config, 41)
+    args, kwargs = calls[-1]
+    assert args[0] == config and args[2] == [41] and kwargs == {"scale": 2, "fps": 25}
+    assert isinstance(args[1], StudentPolicy) and _same_weights(args[1].model, model)
+    expected = video_frames(config, StudentPolicy.snapshot(model), [41], scale=2, fps=25)
+    assert len(frames) == 14 and all(np.array_equal(a, b) for a, b in zip(frames, expected, strict=True))
+    assert [tuple(f[-1, 0]) for f in frames] == [tuple(_GREY)] * 2 + [tuple(_RED)] * 12, "25 fps: a 12-frame tail"
+
+
+@pytest.fixture
+def student_run(tmp_path):
+    from dexvil.config import RunConfig, write_run_config
+    from dexvil.policy import save_checkpoint
+
+    model_config, model = _untrained_student()
     run = tmp_path / "run"
     write_run_config(run, RunConfig(model=model_config, env=EnvConfig(task="relocate", size=32, horizon=3),
                                     dataset_env_args={}, train={}))
