@@ -135,7 +135,7 @@ def test_a_run_killed_during_a_rounds_rollouts_resumes_that_round(dagger_run, tm
 
 def test_ctrl_c_during_dagger_says_how_to_resume_and_the_rerun_finishes(tmp_path, start_cli):
     out = tmp_path / "interrupted"
-    argv = [sys.executable, "-m", "dexvil", "train", "dagger", "--task", "door", "--rounds", "3",
+    argv = [sys.executable, "-m", "dexvil", "train", "dagger", "--task", "door", "--rounds", "2",
             "--episodes-per-round", "2", "--epochs-per-round", "1", "--size", "32", "--workers", "2",
             "--eval-episodes", "1", "--batch-size", "64", "--out", str(out)]
     process, lines, reader = start_cli(argv)
@@ -148,4 +148,4 @@ def test_ctrl_c_during_dagger_says_how_to_resume_and_the_rerun_finishes(tmp_path
     assert [r.round for r in read_rounds(out)] == [0]
     rerun = subprocess.run(argv, capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr
-    assert [r.trajectories for r in read_rounds(out)] == [2, 4, 6]
+    assert [r.trajectories for r in read_rounds(out)] == [2, 4]

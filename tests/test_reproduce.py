@@ -90,3 +90,8 @@ def test_table1_smoke(tmp_path):
     assert (tmp_path / "table1" / "pen" / "views.png").stat().st_size > 5_000
     result = json.loads((tmp_path / "table1" / "pen" / "view_3" / "no-touch" / "seed0" / "result.json").read_text())
     assert result["curve"][0]["trajectories"] == 2
+    # its one point is the final held-out evaluation, not repeated at the end of training
+    assert (result["curve"][0]["success_rate"], result["curve"][0]["eval_episodes"]) == (
+        result["final"]["success_rate"], result["final"]["episodes"]) == (result["success_rate"], 2)
+    metrics = (tmp_path / result["run_folder"] / "metrics.jsonl").read_text().splitlines()
+    assert len(metrics) == 1 and "success_rate" not in json.loads(metrics[0])

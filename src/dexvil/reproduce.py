@@ -83,14 +83,17 @@ def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) 
     """
     settings = BUDGETS[budget]
     curve = _execute(spec, settings, out, progress)
+    path = spec.folder(out) / RESULT
+    path.parent.mkdir(parents=True, exist_ok=True)
+    final = _final_evaluation(spec, settings, out, progress) if settings.final_episodes else None
+    if final and curve[-1]["success_rate"] is None:  # Table I's one point, not evaluated during training
+        curve[-1] |= {"success_rate": final["success_rate"], "eval_episodes": final["episodes"]}
     result = {**asdict(spec), "budget": budget, "settings": asdict(settings), "curve": curve,
               "success_rate": curve[-1]["success_rate"], "wall_seconds": curve[-1]["wall_seconds"],
               "run_folder": str(spec.run_folder(out).relative_to(out)), "size": settings.size_for(spec.task),
               "expert": settings.expert_for(spec.task)}
-    path = spec.folder(out) / RESULT
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if settings.final_episodes:
-        result["final"] = _final_evaluation(spec, settings, out, progress)
+    if final:
+        result["final"] = final
     path.write_text(json.dumps(result, indent=2) + "\n")
     return path
 
@@ -151,12 +154,15 @@ def _table1_run(spec: RunSpec, view: str, touch: bool, budget: Budget, root: Pat
                 progress: bool) -> list[dict]:
     dataset = _table1_dataset(spec, budget, root, progress)
     start = time.perf_counter()
+    # Its one point is the final student: a budget's final held-out evaluation (run_and_save's) makes an
+    # evaluation at the end of training a repeat.
+    eval_episodes = 0 if budget.final_episodes else budget.eval_episodes
     trainer = TrainConfig(epochs=budget.table1_epochs, batch_size=budget.batch_size, seed=spec.seed,
-                          eval_episodes=budget.eval_episodes, eval_workers=budget.workers)
+                          eval_episodes=eval_episodes, eval_workers=budget.workers)
     run = compose("bc", BCConfig(dataset=str(dataset)), PolicyOptions(camera=view, touch=touch), trainer)
     result = train_run(run, folder, resume=(folder / "config.json").exists(), progress=progress)
     return [{"trajectories": budget.table1_demos, "wall_seconds": time.perf_counter() - start, "steps": result.steps,
-             "success_rate": result.success_rate, "eval_episodes": budget.eval_episodes}]
+             "success_rate": result.success_rate, "eval_episodes": eval_episodes}]
 
 
 def _table1_dataset(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> Path:
@@ -170,5 +176,6 @@ def _table1_dataset(spec: RunSpec, budget: Budget, root: Path, progress: bool) -
                           workers=budget.workers, seed=1000 * spec.seed, variant=budget.expert_for("pen")),
             progress=False)
     rerender(collected, views, TABLE1_CAMERAS, budget.size_for("pen"), workers=budget.workers, progress=progress)
-    contact_sheet(views, TABLE1_CAMERAS, folder / "views.png", step=50)
+    if not (folder / "views.png").is_file():  # drawn from the views' first episode, which never changes
+        contact_sheet(views, TABLE1_CAMERAS, folder / "views.png", step=50)
     return views
