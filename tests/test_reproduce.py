@@ -5,7 +5,7 @@ import json
 import pytest
 
 from dexvil.cli import main
-from dexvil.experiments import BUDGETS, FINAL_SEED, PAPER_TABLE1, plan, read_results
+from dexvil.experiments import BUDGETS, FINAL_SEED, PAPER_TABLE1, TABLE1_CAMERAS, plan, read_results
 
 pytest.importorskip("stable_baselines3")
 
@@ -25,6 +25,10 @@ def test_plans():
         ("bc", 0), ("bc", 1), ("dagger", 0), ("dagger", 1), ("visual-rl", 0)]
     table = plan("table1", ("door",), 1)
     assert {r.task for r in table} == {"pen"} and len(table) == 16
+    assert [r.name for r in plan("table1", ("pen",), 1, views=("vil_camera", "view_1"))] == [
+        "view_1/touch", "view_1/no-touch", "vil_camera/touch", "vil_camera/no-touch"], "in the table's order"
+    with pytest.raises(ValueError, match="Unknown Table I view 'close'"):
+        plan("table1", ("pen",), 1, views=("close",))
     with pytest.raises(ValueError, match="Unknown experiment 'fig9'"):
         plan("fig9", ("pen",), 1)
 
@@ -82,16 +86,42 @@ def test_rerun_skips_finished_runs_and_plot_uses_the_json_alone(smoke, capsys):
     assert "fig4_pen.png" in capsys.readouterr().out and (smoke / "fig4" / "fig4_pen.png").is_file()
 
 
-def test_table1_smoke(tmp_path):
-    assert main(["reproduce", "table1", "--seeds", "1", "--budget", "smoke", "--out", str(tmp_path)]) == 0
-    table = (tmp_path / "table1" / "table1.md").read_text()
+def _check_table1(out, views):
+    """Table I from a smoke run of `views`: a measured cell for each of them, the paper's rows, the contact sheet,
+    and each cell's one point being its final held-out evaluation."""
+    table = (out / "table1" / "table1.md").read_text()
     assert "| paper, with touch | " + " | ".join(map(str, PAPER_TABLE1[True])) + " | – | – |" in table
-    assert table.count(", n=1)") == 16 and "| view_5_no_table |" in table
-    assert (tmp_path / "table1" / "pen" / "views.png").stat().st_size > 5_000
-    result = json.loads((tmp_path / "table1" / "pen" / "view_3" / "no-touch" / "seed0" / "result.json").read_text())
+    header = next(line for line in table.splitlines() if line.startswith("| | "))
+    columns = header.strip("| ").split(" | ")
+    assert columns == list(TABLE1_CAMERAS) and "| view_5_no_table |" in table
+    for row in (line for line in table.splitlines() if line.startswith("| dexvil")):
+        cells = row.strip("| ").split(" | ")[1:]
+        assert [cell.endswith(", n=1)") for cell in cells] == [view in views for view in columns], row
+        assert all(cell == "–" for cell, view in zip(cells, columns, strict=True) if view not in views)
+    assert (out / "table1" / "pen" / "views.png").stat().st_size > 5_000
+    result = json.loads((out / "table1" / "pen" / views[0] / "no-touch" / "seed0" / "result.json").read_text())
     assert result["curve"][0]["trajectories"] == 2
     # its one point is the final held-out evaluation, not repeated at the end of training
     assert (result["curve"][0]["success_rate"], result["curve"][0]["eval_episodes"]) == (
         result["final"]["success_rate"], result["final"]["episodes"]) == (result["success_rate"], 2)
-    metrics = (tmp_path / result["run_folder"] / "metrics.jsonl").read_text().splitlines()
+    metrics = (out / result["run_folder"] / "metrics.jsonl").read_text().splitlines()
     assert len(metrics) == 1 and "success_rate" not in json.loads(metrics[0])
+
+
+def test_table1_smoke_on_two_views_and_an_unknown_view(tmp_path, capsys):
+    views = ["vil_camera", "view_3_no_table"]
+    assert main(["reproduce", "table1", "--seeds", "1", "--budget", "smoke", "--views", *views,
+                 "--out", str(tmp_path)]) == 0
+    _check_table1(tmp_path, views)
+    assert sorted(p.parent.name for p in (tmp_path / "table1" / "pen").glob("*/*/seed0")) == [
+        "no-touch", "no-touch", "touch", "touch"]
+    capsys.readouterr()
+    assert main(["reproduce", "table1", "--budget", "smoke", "--views", "view_9", "--out", str(tmp_path)]) == 2
+    assert ("Unknown Table I view 'view_9': choose from " + ", ".join(TABLE1_CAMERAS) + ".") in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_table1_smoke_on_every_view(tmp_path):
+    assert main(["reproduce", "table1", "--seeds", "1", "--budget", "smoke", "--out", str(tmp_path)]) == 0
+    _check_table1(tmp_path, list(TABLE1_CAMERAS))
+    assert (tmp_path / "table1" / "table1.md").read_text().count(", n=1)") == 16

@@ -255,7 +255,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     from dexvil.reproduce import reproduce
 
     results = reproduce(args.experiment, tuple(args.tasks), args.seeds, args.budget, Path(args.out),
-                        executor=os.environ.get(EXECUTOR_VARIABLE) or "local", gpus_per_run=args.gpus_per_run)
+                        executor=os.environ.get(EXECUTOR_VARIABLE) or "local", gpus_per_run=args.gpus_per_run,
+                        views=tuple(args.views))
     for result in results:
         print(f"{result['task']:<9} {result['name']:<22} seed {result['seed']}: success {result['success_rate']:.2f} "
               f"({result['wall_seconds']:.0f} s)")
@@ -413,7 +414,7 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
     plot.add_argument("--out", help="PNG path of a run's curve (default: RUN/learning_curve.png)")
     plot.set_defaults(handler=_plot)
 
-    from dexvil.experiments import BUDGETS, EXPERIMENTS
+    from dexvil.experiments import BUDGETS, EXPERIMENTS, TABLE1_CAMERAS
 
     repro = commands.add_parser("reproduce", help="the paper's Fig. 4, Fig. 5 or Table I as a resumable sweep")
     repro.add_argument("experiment", choices=EXPERIMENTS,
@@ -423,6 +424,9 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
     repro.add_argument("--tasks", nargs="+", default=["door", "pen"], choices=list(TASKS),
                        help="tasks of fig4/fig5 (default: door pen; table1 is pen)")
     repro.add_argument("--seeds", type=int, default=3, help="seeds per run (default: 3, the paper's)")
+    repro.add_argument("--views", nargs="+", default=list(TABLE1_CAMERAS), metavar="VIEW",
+                       help="table1: the views to run, of " + ", ".join(TABLE1_CAMERAS) + " (default: all; "
+                       "the table shows every view run so far in --out)")
     repro.add_argument("--budget", default="cpu", choices=list(BUDGETS),
                        help="smoke: seconds (CI); cpu: about an hour per figure and task on 2 cores (default); "
                        "cpu-long: the paper's setting at 64² (relocate 128²), hours per task on 2 cores; "

@@ -112,18 +112,23 @@ class RunSpec:
         return self.folder(root) / "run"
 
 
-def plan(experiment: str, tasks: tuple[str, ...], seeds: int, rl_seeds: int | None = None) -> list[RunSpec]:
-    """The runs of `experiment` (table1 is pen only); visual RL with `rl_seeds` seeds (default: `seeds`)."""
+def plan(experiment: str, tasks: tuple[str, ...], seeds: int, rl_seeds: int | None = None,
+         views: tuple[str, ...] = TABLE1_CAMERAS) -> list[RunSpec]:
+    """The runs of `experiment` (table1 is pen only, on `views`); visual RL with `rl_seeds` seeds (default: `seeds`)."""
     if experiment not in EXPERIMENTS:
         raise ConfigError(f"Unknown experiment {experiment!r}: choose one of {', '.join(EXPERIMENTS)}.")
     for task in tasks:
         get_task(task)
+    unknown = [view for view in views if view not in TABLE1_CAMERAS]
+    if unknown:
+        raise ConfigError(f"Unknown Table I view {unknown[0]!r}: choose from {', '.join(TABLE1_CAMERAS)}.")
     if experiment == "fig4":
         names = ("bc", "dagger", "visual-rl")
     elif experiment == "fig5":
         names = ("touch", "no-touch")
     else:
-        tasks, names = ("pen",), tuple(f"{view}/{touch}" for view in TABLE1_CAMERAS for touch in ("touch", "no-touch"))
+        tasks, names = ("pen",), tuple(f"{view}/{touch}" for view in TABLE1_CAMERAS if view in views
+                                       for touch in ("touch", "no-touch"))
     return [RunSpec(experiment, task, name, seed) for task in tasks for name in names
             for seed in range(seeds if name != "visual-rl" or rl_seeds is None else min(seeds, rl_seeds))]
 

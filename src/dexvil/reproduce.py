@@ -43,8 +43,9 @@ from dexvil.workers import get_executor, report_above
 
 
 def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, out: Path,
-              progress: bool = True, executor: str = "local", gpus_per_run: float = 0.0) -> list[dict]:
-    """Run (or resume) every run of `experiment`; returns their results.
+              progress: bool = True, executor: str = "local", gpus_per_run: float = 0.0,
+              views: tuple[str, ...] = TABLE1_CAMERAS) -> list[dict]:
+    """Run (or resume) every run of `experiment` (table1: on `views`); returns their results.
 
     Locally the runs go one after another in this process. `executor="ray"` hands every unfinished run at
     once to a Ray actor that declares the budget's worker CPUs and `gpus_per_run` GPUs (its rollouts use local
@@ -53,7 +54,7 @@ def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, 
     """
     if budget not in BUDGETS:
         raise ConfigError(f"Unknown budget {budget!r}: choose one of {', '.join(BUDGETS)}.")
-    runs = plan(experiment, tasks, seeds, BUDGETS[budget].rl_seeds)
+    runs = plan(experiment, tasks, seeds, BUDGETS[budget].rl_seeds, views)
     todo = [spec for spec in runs if not (spec.folder(out) / RESULT).is_file()]
     on_ray = executor == "ray"
     runner = get_executor(executor, workers=max(1, len(todo)) if on_ray else 1,
