@@ -329,6 +329,9 @@ def test_evaluate_run_writes_and_reuses_its_report(student_run, capsys):
     assert "marker" not in evaluate_run(student_run, 2, seed=40, progress=False), "reuse is asked for"
     path.write_text(json.dumps({**report, "marker": 1, "checkpoint_sha256": "0" * 64}))
     assert "marker" not in evaluate_run(student_run, 2, seed=40, progress=False, reuse=True), "another checkpoint"
+    path.write_text('{"run": ')  # a damaged cache (killed mid-write): evaluated again, and written anew
+    assert evaluate_run(student_run, 2, seed=40, progress=False, reuse=True)["checkpoint_sha256"] == sha
+    assert json.loads(path.read_text())["seeds"] == [40, 41]
     assert capsys.readouterr().err == "", "progress=False: no progress bar"
     capsys.readouterr()
     assert evaluate_run(student_run, 1)["seeds"] == [10000, 10000]
