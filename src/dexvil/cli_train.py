@@ -43,11 +43,7 @@ def named_algorithm(argv: list[str]) -> list[str]:
     if rest and rest[0] in ("-h", "--help"):
         return argv
     config = next((rest[i + 1] for i, arg in enumerate(rest[:-1]) if arg == "--config"), None)
-    return [*head, _stored_algorithm(Path(config)) if config else "bc", *rest]
-
-
-def _stored_algorithm(path: Path) -> str:
-    return _stored_run(path).algo
+    return [*head, _stored_run(Path(config)).algo if config else "bc", *rest]
 
 
 def _stored_run(path: Path):
