@@ -4,6 +4,9 @@
 
 Prints env steps/s (median of the repeats), wall time and peak memory per
 setting, and the fast/paper ratio at each size, all measured in this run.
+Then the time to set up a renderer and to draw one frame, dexvil's
+`FrameRenderer` (one OpenGL context per thread) against `mujoco.Renderer`
+(a context per renderer), alternating, medians of `--repeats` × 3.
 """
 
 from __future__ import annotations
@@ -13,9 +16,11 @@ import resource
 import statistics
 import time
 
+import mujoco
 import numpy as np
 
 import dexvil
+from dexvil.render import create_renderer
 
 
 def steps_per_second(env: dexvil.VisualHandEnv, steps: int, seed: int) -> float:
@@ -56,6 +61,51 @@ def main() -> None:
         print(f"{label:<16} {rates[label]:>9.1f} {wall:>8.1f} {peak:>13.0f}")
     for size in (64, 128):
         print(f"fast/paper at {size} px: {rates[f'{size} px fast'] / rates[f'{size} px paper']:.1f}×")
+    compare_renderers(args.task, size=64, repeats=3 * args.repeats)
+
+
+def without_shadows(renderer: mujoco.Renderer) -> mujoco.Renderer:
+    """`renderer` with the scene flags of dexvil's fast quality (the model's are shared)."""
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+    return renderer
+
+
+def compare_renderers(task: str, size: int, repeats: int) -> None:
+    """Set-up and frame times of dexvil's renderer and of mujoco.Renderer, on one env's model."""
+    env = dexvil.make_env(task, camera=None)
+    env.reset(seed=0)
+    kinds = {
+        "dexvil FrameRenderer": lambda: create_renderer(env.model, size),
+        "mujoco.Renderer": lambda: without_shadows(mujoco.Renderer(env.model, size, size)),
+    }
+    setup: dict[str, list[float]] = {kind: [] for kind in kinds}
+    first_frame: dict[str, list[float]] = {kind: [] for kind in kinds}
+    frame: dict[str, list[float]] = {kind: [] for kind in kinds}
+    for _ in range(repeats + 1):  # the first round warms up (the process's first context compiles shaders)
+        for kind, make in kinds.items():
+            start = time.perf_counter()
+            renderer = make()
+            setup[kind].append(time.perf_counter() - start)
+            renderer.update_scene(env.data, camera="vil_camera")
+            first = time.perf_counter()
+            renderer.render()
+            first_frame[kind].append(time.perf_counter() - first)
+            start = time.perf_counter()
+            for _ in range(20):
+                renderer.update_scene(env.data, camera="vil_camera")
+                renderer.render()
+            frame[kind].append((time.perf_counter() - start) / 20)
+            renderer.close()
+    print(f"\nrenderer on {task} at {size} px, fast quality, median of {repeats}")
+    print(f"{'renderer':<22} {'set-up ms':>10} {'1st frame ms':>13} {'next frames ms':>15}")
+    medians = {kind: [statistics.median(times[kind][1:]) for times in (setup, first_frame, frame)] for kind in kinds}
+    for kind, times in medians.items():
+        print(f"{kind:<22} {1000 * times[0]:>10.0f} {1000 * times[1]:>13.1f} {1000 * times[2]:>15.2f}")
+    ratios = [old / new for new, old in zip(*medians.values())]
+    print(f"mujoco.Renderer / FrameRenderer: set-up {ratios[0]:.1f}×, 1st frame {ratios[1]:.1f}×, "
+          f"next frames {ratios[2]:.2f}×")
+    env.close()
 
 
 if __name__ == "__main__":

@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 from collections.abc import MutableMapping
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from dexvil.errors import ConfigError, DexvilError
 
@@ -18,6 +21,7 @@ if TYPE_CHECKING:
 
 GL_BACKENDS = ("egl", "osmesa", "glfw")
 QUALITIES = ("fast", "paper")
+_CONTEXT_SIZE = 16
 
 _INSTALL_HINT = {
     "egl": "install EGL (Debian/Ubuntu: apt-get install libegl1) or set MUJOCO_GL=osmesa",
@@ -48,7 +52,7 @@ def choose_gl_backend(environ: MutableMapping[str, str] = os.environ) -> str:
     return backend
 
 
-def create_renderer(model: mujoco.MjModel, size: int, quality: str = "fast") -> mujoco.Renderer:
+def create_renderer(model: mujoco.MjModel, size: int, quality: str = "fast") -> FrameRenderer:
     """A `size`×`size` offscreen renderer for `model`.
 
     `quality="fast"` turns off multisampling, shadows and reflections (~11× faster
@@ -65,7 +69,7 @@ def create_renderer(model: mujoco.MjModel, size: int, quality: str = "fast") -> 
     model.vis.global_.offheight = max(model.vis.global_.offheight, size)
     backend = os.environ.get("MUJOCO_GL", "").strip().lower() or "glfw"
     try:
-        renderer = mujoco.Renderer(model, height=size, width=size)
+        renderer = FrameRenderer(model, size)
     except Exception as error:  # each backend fails in its own way (ImportError, OSError, FatalError...)
         hint = _INSTALL_HINT.get(backend, f"set MUJOCO_GL to one of {', '.join(GL_BACKENDS)}")
         raise GLBackendError(
@@ -75,3 +79,88 @@ def create_renderer(model: mujoco.MjModel, size: int, quality: str = "fast") -> 
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
     return renderer
+
+
+class FrameRenderer:
+    """RGB frames of one model, drawn offscreen in this thread's one OpenGL context.
+
+    Written here rather than using `mujoco.Renderer`, which makes an OpenGL context
+    per renderer: in software GL, MuJoCo's render context takes ~4× longer to
+    build in a fresh OpenGL context than in one used before (benchmarks/bench_env.py),
+    so every env paid ~0.3 s more to make. Renderers made in one thread share its
+    context; render from the thread that made the renderer.
+    """
+
+    def __init__(self, model: mujoco.MjModel, size: int, max_geom: int = 10_000) -> None:
+        import mujoco
+
+        self._gl = _thread_gl_context()
+        self._make_current()
+        self._model = model
+        self.scene = mujoco.MjvScene(model, maxgeom=max_geom)
+        self._option = mujoco.MjvOption()
+        self._context: mujoco.MjrContext | None = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        self._rect = mujoco.MjrRect(0, 0, size, size)
+        self._pixels = np.empty((size, size, 3), np.uint8)
+
+    def update_scene(self, data: mujoco.MjData, camera: str | mujoco.MjvCamera) -> None:
+        """Take the geometry of `data` as seen from `camera` (a camera's name in the model, or a free camera)."""
+        import mujoco
+
+        if isinstance(camera, str):
+            camera = _fixed_camera(self._model, camera)
+        mujoco.mjv_updateScene(self._model, data, self._option, None, camera, mujoco.mjtCatBit.mjCAT_ALL, self.scene)
+
+    def render(self, out: np.ndarray | None = None) -> np.ndarray:
+        """Draw the scene; the image (size, size, 3) uint8, top row first, in `out` when given."""
+        import mujoco
+
+        if self._context is None:
+            raise RuntimeError("This renderer is closed: make a new one to render.")
+        self._make_current()
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)  # this context's framebuffer
+        mujoco.mjr_render(self._rect, self.scene, self._context)
+        mujoco.mjr_readPixels(self._pixels, None, self._rect, self._context)
+        out = np.empty_like(self._pixels) if out is None else out
+        np.copyto(out, self._pixels[::-1])  # OpenGL's rows run bottom to top
+        return out
+
+    def close(self) -> None:
+        """Free the renderer's textures and buffers (the shared OpenGL context stays)."""
+        if self._context is not None:
+            self._make_current()
+            self._context.free()
+            self._context = None
+
+    def _make_current(self) -> None:
+        if self._gl is not None:
+            self._gl.make_current()
+
+
+_thread = threading.local()
+
+
+def _thread_gl_context() -> Any:
+    """This thread's OpenGL context, made on first use (and again in a forked child).
+
+    None when `MUJOCO_GL` disables MuJoCo's contexts: the caller's current context is used.
+    """
+    from mujoco import gl_context
+
+    if getattr(_thread, "pid", None) != os.getpid():
+        make = getattr(gl_context, "GLContext", None)
+        # The context's own framebuffer is never drawn in (frames go to MuJoCo's offscreen one).
+        _thread.context = make(_CONTEXT_SIZE, _CONTEXT_SIZE) if make else None
+        _thread.pid = os.getpid()
+    return _thread.context
+
+
+def _fixed_camera(model: mujoco.MjModel, name: str) -> mujoco.MjvCamera:
+    import mujoco
+
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+    camera.fixedcamid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, name)
+    if camera.fixedcamid < 0:
+        raise ValueError(f"The model has no camera named {name!r}.")
+    return camera
