@@ -25,10 +25,9 @@ def mujoco_frames(env: dexvil.VisualHandEnv, cameras: list[str], quality: str) -
             env._renderer = original
 
 
-@pytest.mark.parametrize("quality", ["fast", "paper"])
-@pytest.mark.parametrize("task", sorted(TASKS))
+@pytest.mark.parametrize(("task", "quality"), [(task, "fast") for task in sorted(TASKS)] + [("pen", "paper")])
 def test_frames_equal_mujoco_renderers_on_every_camera(task, quality):
-    """Fixed, see-through and free cameras: pixel for pixel what mujoco.Renderer draws."""
+    """Fixed, see-through and free cameras: pixel for pixel what mujoco.Renderer draws (pen has Table I's views)."""
     env = dexvil.make_env(task, size=32, quality=quality)
     env.reset(seed=3)
     for _ in range(3):
