@@ -6,10 +6,11 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 from dexvil.registration import register_envs
-from dexvil.render import choose_gl_backend
+from dexvil.render import choose_gl_backend, draw_on_calling_thread
 
-# MuJoCo reads MUJOCO_GL when first imported: choose before anything imports it.
+# MuJoCo reads MUJOCO_GL when first imported, Mesa LP_NUM_THREADS: set both before anything imports them.
 choose_gl_backend()
+draw_on_calling_thread()
 register_envs()  # gymnasium.make("dexvil/Door-v0", size=64, ...)
 
 __version__ = "0.1.0"

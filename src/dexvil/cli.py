@@ -456,7 +456,7 @@ def _camera_argument(parser: argparse.ArgumentParser, text: str, required: bool 
 def _image_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--size", type=int, default=128, help="image size in pixels (default: 128, the paper's)")
     parser.add_argument("--quality", default="fast", choices=("fast", "paper"),
-                        help="fast: no shadows, reflections or multisampling (default, ~11× faster); paper: MuJoCo's defaults")
+                        help="fast: no shadows, reflections or multisampling (default, 11-17× faster); paper: MuJoCo's defaults")
     _workers_argument(parser, "parallel worker processes, one env each")
     parser.add_argument("--compression", default="gzip", choices=("gzip", "lzf", "none"),
                         help="frame compression in the HDF5 file (default: gzip)")

@@ -1,7 +1,8 @@
 """OpenGL backend choice and MuJoCo renderers with dexvil's speed settings.
 
-MuJoCo reads `MUJOCO_GL` once, when `mujoco` is first imported, so
-`choose_gl_backend` must run before that (dexvil's `__init__` calls it).
+MuJoCo reads `MUJOCO_GL` once, when `mujoco` is first imported, and Mesa reads
+`LP_NUM_THREADS` when it first loads, so `choose_gl_backend` and
+`draw_on_calling_thread` must run before that (dexvil's `__init__` calls them).
 """
 
 from __future__ import annotations
@@ -52,10 +53,22 @@ def choose_gl_backend(environ: MutableMapping[str, str] = os.environ) -> str:
     return backend
 
 
+def draw_on_calling_thread(environ: MutableMapping[str, str] = os.environ) -> None:
+    """Have Mesa's software renderer (llvmpipe) draw each frame on the thread that asks for it.
+
+    By default llvmpipe splits every frame over one thread per CPU; dexvil's frames are small
+    (64-128 px) and are drawn beside other workers, so the handing over costs more than it
+    gains: without it an env steps 1.3-1.9× faster at 64-128 px, and 2 workers collect 1.2×
+    faster on 2 CPUs (benchmarks/bench_gl_threads.py).
+    A user's `LP_NUM_THREADS` is kept; other OpenGL drivers ignore it.
+    """
+    environ.setdefault("LP_NUM_THREADS", "0")
+
+
 def create_renderer(model: mujoco.MjModel, size: int, quality: str = "fast") -> FrameRenderer:
     """A `size`×`size` offscreen renderer for `model`.
 
-    `quality="fast"` turns off multisampling, shadows and reflections (~11× faster
+    `quality="fast"` turns off multisampling, shadows and reflections (11-17× faster
     in software GL, benchmarks/bench_env.py); `"paper"` keeps MuJoCo's defaults. The fast
     setting changes `model.vis`, so give each env its own model.
     """
