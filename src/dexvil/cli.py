@@ -440,7 +440,7 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
     demo.add_argument("--task", default="door", choices=list(TASKS), help="task (default: door)")
     demo.add_argument("--demos", type=int, default=100, help="expert demonstrations to collect (default: 100)")
     demo.add_argument("--size", type=int, default=64, help="camera frame size in pixels (default: 64)")
-    demo.add_argument("--epochs", type=int, default=3, help="training epochs (default: 3, ~35 s each on 2 cores)")
+    demo.add_argument("--epochs", type=int, default=4, help="training epochs (default: 4, ~30 s each on 2 cores)")
     demo.add_argument("--minutes", type=float, help="stop training after the epoch that crosses this many minutes")
     demo.add_argument("--eval-episodes", type=int, default=50, help="held-out evaluation episodes (default: 50)")
     _workers_argument(demo, "parallel worker processes")
