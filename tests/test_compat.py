@@ -6,6 +6,7 @@ from pathlib import Path
 
 import torch
 
+from dexvil.cli import main
 from dexvil.config import ModelConfig, read_run_config
 from dexvil.experiments import read_results
 from dexvil.models import VisuomotorPolicy
@@ -57,3 +58,20 @@ def test_every_committed_result_file_loads_and_plots(tmp_path):
     for folder in ("cpu-long", "fig4"):
         copy = shutil.copytree(DOCS_RESULTS / folder, tmp_path / folder)
         assert plot_reproduction(copy), folder
+
+
+def test_config_of_an_old_bc_run_gives_its_settings_and_asks_for_the_dataset_it_did_not_record(door_dataset, tmp_path,
+                                                                                               capsys):
+    old = tmp_path / "old"
+    old.mkdir()
+    model = {**OLD_MODEL, "encoder": "flatten", "keypoints": 32}
+    train = {"epochs": 1, "batch_size": 32, "lr": 0.001, "seed": 5, "eval_episodes": 0}
+    (old / "config.json").write_text(json.dumps({**OLD_CONFIG, "model": model, "train": train}))
+    assert main(["train", "--config", str(old), "--out", str(tmp_path / "x")]) == 2
+    assert "--dataset is required (or give --config)" in capsys.readouterr().err
+    again = tmp_path / "again"
+    assert main(["train", "--config", str(old / "config.json"), "--dataset", str(door_dataset), "--out", str(again),
+                 "--workers", "1"]) == 0
+    stored = json.loads((again / "config.json").read_text())
+    assert stored["algo"] == {"name": "bc", "dataset": str(door_dataset)}
+    assert {key: stored["train"][key] for key in train} == train

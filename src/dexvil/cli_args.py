@@ -21,6 +21,7 @@ from collections.abc import Mapping
 from dataclasses import MISSING, Field, fields, is_dataclass
 from typing import Any
 
+from dexvil.errors import ConfigError
 from dexvil.workers import available_cores
 
 
@@ -135,16 +136,31 @@ def build(cls: type, namespace: argparse.Namespace, *, overrides: Mapping[str, A
 
 def flag_values(instance: Any) -> dict[str, Any]:
     """The namespace values that would build `instance` (for `--config`: a run's stored settings as defaults)."""
-    hints = typing.get_type_hints(type(instance))
+    return stored_flag_values(type(instance), {field.name: getattr(instance, field.name) for field in fields(instance)})
+
+
+def stored_flag_values(cls: type, stored: Mapping[str, Any]) -> dict[str, Any]:
+    """The namespace values of the fields of `cls` that `stored` holds (as `asdict` wrote them, or instances).
+
+    Fields it lacks keep their flag's default, so a run stored by an older dexvil that did not record a
+    required field (a BC run's dataset) still gives its other settings; `build` asks for the rest.
+    """
+    unknown = sorted(set(stored) - {field.name for field in fields(cls)})
+    if unknown:
+        raise ConfigError(f"{cls.__name__} has no field {', '.join(unknown)}.")
+    hints = typing.get_type_hints(cls)
     values: dict[str, Any] = {}
-    for field in fields(instance):
-        value = getattr(instance, field.name)
-        if is_dataclass(hints[field.name]):
-            values |= flag_values(value)
+    for field in fields(cls):
+        if field.name not in stored:
+            continue
+        value, hint = stored[field.name], hints[field.name]
+        if is_dataclass(hint):
+            values |= stored_flag_values(hint, value if isinstance(value, Mapping) else
+                                         {inner.name: getattr(value, inner.name) for inner in fields(value)})
         elif "choices" in field.metadata:
             values[dest(field)] = {v: label for label, v in field.metadata["choices"].items()}[value]
-        elif not _is_mapping(hints[field.name]):
-            values[dest(field)] = value
+        elif not _is_mapping(hint):
+            values[dest(field)] = tuple(value) if typing.get_origin(hint) is tuple and isinstance(value, list) else value
     return values
 
 

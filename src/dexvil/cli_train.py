@@ -55,13 +55,13 @@ def _stored_run(path: Path):
 
 def config_defaults(path: Path, algorithm: str) -> dict:
     """The flag values of a stored run (RUN or RUN/config.json): its algorithm's, student's and trainer's."""
-    from dexvil.algos import algorithm_options, trainer_options
-    from dexvil.cli_args import flag_values
+    from dexvil.algos import ALGORITHMS, trainer_options
+    from dexvil.cli_args import flag_values, stored_flag_values
 
     run = _stored_run(path)
     if run.algo != algorithm:
         raise ConfigError(f"{path} is a {run.algo} run, not {algorithm}: run `dexvil train {run.algo} --config {path}`.")
-    return {**flag_values(algorithm_options(run)), **flag_values(run.options()), **dict(run.model.encoder_options),
+    return {**stored_flag_values(ALGORITHMS.get(run.algo).config, run.algo_config), **flag_values(run.options()), **dict(run.model.encoder_options),
             **flag_values(trainer_options(run))}
 
 
