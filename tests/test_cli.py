@@ -70,7 +70,8 @@ def test_demo_runs_the_pipeline_end_to_end(tmp_path, capsys):
 
 
 def test_python_dash_m_and_help():
-    result = subprocess.run([sys.executable, "-m", "dexvil", "experts", "eval", "--help"], capture_output=True, text=True)
+    result = subprocess.run([sys.executable, "-m", "dexvil", "experts", "eval", "--help"], capture_output=True,
+                            check=False, text=True)
     assert result.returncode == 0 and "--workers" in result.stdout and "seed+i" in result.stdout
 
 

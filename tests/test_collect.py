@@ -179,7 +179,9 @@ def small_disk(tmp_path):
     """A real 2 MiB filesystem (tmpfs), grown by remounting."""
     mount = tmp_path / "disk"
     mount.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mount)], capture_output=True).returncode:
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mount)], capture_output=True,
+                             check=False)
+    if mounted.returncode:
         pytest.skip("mounting a tmpfs needs root")
     yield mount
     subprocess.run(["umount", str(mount)], check=True)
@@ -245,7 +247,7 @@ def _running(pid):
 
 
 def _children(pid):
-    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout
+    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, check=False, text=True).stdout
     return [int(p) for p in out.split()]
 
 
@@ -294,7 +296,8 @@ def test_killed_parent_leaves_a_readable_file_and_rerun_resumes(tmp_path, start_
     assert not any(_running(p) for p in workers), "workers exit when their parent is gone"
     interrupted = inspect_dataset(path)
     assert 2 <= interrupted.episodes < 6 and set(interrupted.broken) <= {f"demo_{i}" for i in range(6)}
-    rerun = subprocess.run(_collect_command(path, 6, 2), capture_output=True, text=True, timeout=300)
+    rerun = subprocess.run(_collect_command(path, 6, 2), capture_output=True, check=False, text=True,
+                           timeout=300)
     assert rerun.returncode == 0, rerun.stderr
     assert f"this run recorded {6 - interrupted.episodes} episodes" in rerun.stdout
     resumed = inspect_dataset(path)
@@ -445,6 +448,6 @@ def test_ctrl_c_during_render_keeps_rendered_episodes_and_the_rerun_resumes(tmp_
     assert f"dexvil: interrupted: {saved.episodes} of 8 episodes are rendered in {out}; rerun the same command " \
            "to resume." in "".join(lines)
     assert 1 <= saved.episodes < 8 and not saved.broken
-    rerun = subprocess.run(argv, capture_output=True, text=True, timeout=600)
+    rerun = subprocess.run(argv, capture_output=True, check=False, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr
     assert f"{8 - saved.episodes} episodes rendered" in rerun.stdout and inspect_dataset(out).episodes == 8

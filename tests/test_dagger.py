@@ -146,6 +146,6 @@ def test_ctrl_c_during_dagger_says_how_to_resume_and_the_rerun_finishes(tmp_path
     assert f"dexvil: interrupted in round 1: the finished rounds, that round's finished episodes and its last " \
            f"checkpoint are in {out}; rerun the same command to resume." in "".join(lines)
     assert [r.round for r in read_rounds(out)] == [0]
-    rerun = subprocess.run(argv, capture_output=True, text=True, timeout=600)
+    rerun = subprocess.run(argv, capture_output=True, check=False, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr
     assert [r.trajectories for r in read_rounds(out)] == [2, 4]

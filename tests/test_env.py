@@ -84,12 +84,12 @@ def test_touch_fires_during_expert_relocate():
     binary_env = dexvil.make_env("relocate", camera=None, touch="binary")
     expert = load_expert("relocate")
     obs, info = env.reset(seed=0)
-    obs_b, info_b = binary_env.reset(seed=0)
+    binary_env.reset(seed=0)
     contacts, done = [], False
     while not done:
         action = expert.act(info["state"])
         obs, _, _, done, info = env.step(action)
-        obs_b, _, _, _, info_b = binary_env.step(action)
+        obs_b, *_ = binary_env.step(action)
         assert np.array_equal(obs_b["touch"], (obs["touch"] > 0).astype(np.float32))
         contacts.append(obs_b["touch"])
     contacts = np.stack(contacts)
@@ -130,7 +130,7 @@ def test_sim_state_round_trip_reproduces_frames(task):
     obs, _ = env.reset(seed=3)
     rng = np.random.default_rng(0)
     for _ in range(10):
-        obs, _, _, _, info = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+        obs, *_ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
     saved, frame, proprio, touch = env.get_sim_state(), obs["rgb"][-1], obs["proprio"], obs["touch"]
     assert saved.shape == (env.sim_state_size,)
     env.reset(seed=99)  # another episode moves the randomised objects
@@ -186,8 +186,8 @@ def test_missing_gl_backend_is_one_clear_sentence():
         pytest.skip("OSMesa is installed here, so it cannot be used to show a missing backend")
     code = "import dexvil\ntry:\n dexvil.make_env('door', size=32)\nexcept Exception as e:\n print(type(e).__name__, e)"
     result = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, "MUJOCO_GL": backend},
-        timeout=120,
+        [sys.executable, "-c", code], capture_output=True, check=False, text=True,
+        env={**os.environ, "MUJOCO_GL": backend}, timeout=120,
     )
     assert "GLBackendError Could not create an OpenGL context with MUJOCO_GL='osmesa'" in result.stdout
     assert "apt-get install libosmesa6" in result.stdout

@@ -96,8 +96,8 @@ def test_ctrl_c_during_ppo_keeps_the_last_iteration_and_resume_continues(tmp_pat
     assert f"is in {out}; rerun with --resume to continue." in text and "dexvil: interrupted: the last checkpoint" in text
     done = [json.loads(line)["timesteps"] for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert len(done) >= 2 and done == [32 * (i + 1) for i in range(len(done))]
-    rerun = subprocess.run([*argv, "--timesteps", str(done[-1] + 32), "--resume"], capture_output=True, text=True,
-                           timeout=600)
+    rerun = subprocess.run([*argv, "--timesteps", str(done[-1] + 32), "--resume"], capture_output=True,
+                           check=False, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr
     resumed = [json.loads(line)["timesteps"] for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert resumed == [*done, done[-1] + 32]

@@ -151,16 +151,18 @@ def _write_table1(runs: list[dict], out: Path) -> Path:
         return f"{100 * np.mean(rates):.0f} ({100 * low:.0f}-{100 * high:.0f}, n={len(rates)})"
 
     budget = sorted({r["budget"] for r in runs})
-    lines = [f"Table I, pen: held-out success % by viewpoint (budget {', '.join(budget)}; mean over seeds, its 95% "
-             "interval over seeds and episodes, seeds n; the final held-out evaluation where the budget has one).", "",
+    title = (f"Table I, pen: held-out success % by viewpoint (budget {', '.join(budget)}; mean over seeds, its 95% "
+             "interval over seeds and episodes, seeds n; the final held-out evaluation where the budget has one).")
+    lines = [title, "",
              "| | " + " | ".join(TABLE1_CAMERAS) + " |", "|---" * (len(TABLE1_CAMERAS) + 1) + "|"]
     for touch, label in ((False, "without touch"), (True, "with touch")):
         key = "touch" if touch else "no-touch"
         paper = [str(p) for p in PAPER_TABLE1[touch]] + ["–"] * len(TABLE1_SEE_THROUGH)
         lines.append(f"| dexvil, {label} | " + " | ".join(measured(v, key) for v in TABLE1_CAMERAS) + " |")
         lines.append(f"| paper, {label} | " + " | ".join(paper) + " |")
-    lines += ["", f"{' and '.join(TABLE1_SEE_THROUGH)}: view_3 and view_5 with the table hidden from the camera "
-              "(dexvil's option, not in the paper); in the shipped scene both see only the table's underside."]
+    see_through = (f"{' and '.join(TABLE1_SEE_THROUGH)}: view_3 and view_5 with the table hidden from the camera "
+                   "(dexvil's option, not in the paper); in the shipped scene both see only the table's underside.")
+    lines += ["", see_through]
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
     return out
