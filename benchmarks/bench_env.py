@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 
 import dexvil
-from dexvil.render import create_renderer
+from dexvil.render import create_renderer, without_shadows
 
 
 def steps_per_second(env: dexvil.VisualHandEnv, steps: int, seed: int) -> float:
@@ -64,10 +64,10 @@ def main() -> None:
     compare_renderers(args.task, size=64, repeats=3 * args.repeats)
 
 
-def without_shadows(renderer: mujoco.Renderer) -> mujoco.Renderer:
-    """`renderer` with the scene flags of dexvil's fast quality (the model's are shared)."""
-    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
-    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+def fast_mujoco_renderer(model: mujoco.MjModel, size: int) -> mujoco.Renderer:
+    """`mujoco.Renderer` with dexvil's fast quality (the model's multisampling is already off)."""
+    renderer = mujoco.Renderer(model, size, size)
+    without_shadows(renderer.scene)
     return renderer
 
 
@@ -77,7 +77,7 @@ def compare_renderers(task: str, size: int, repeats: int) -> None:
     env.reset(seed=0)
     kinds = {
         "dexvil FrameRenderer": lambda: create_renderer(env.model, size),
-        "mujoco.Renderer": lambda: without_shadows(mujoco.Renderer(env.model, size, size)),
+        "mujoco.Renderer": lambda: fast_mujoco_renderer(env.model, size),
     }
     setup: dict[str, list[float]] = {kind: [] for kind in kinds}
     first_frame: dict[str, list[float]] = {kind: [] for kind in kinds}

@@ -20,8 +20,8 @@ import pytest
 
 WORKSPACE_MIRROR = Path(__file__).resolve().parents[2] / "shared" / "experts"
 # Before dexvil is imported anywhere: nothing of the caller's rendering, executor or DDP settings leaks in.
-for _inherited in ("MUJOCO_GL", "LP_NUM_THREADS", "DEXVIL_EXECUTOR", "RAY_ADDRESS", "WORLD_SIZE", "RANK", "LOCAL_RANK", "MASTER_ADDR",
-                   "MASTER_PORT", "DEXVIL_DDP_RENDEZVOUS"):
+for _inherited in ("MUJOCO_GL", "LP_NUM_THREADS", "DEXVIL_EXECUTOR", "RAY_ADDRESS", "WORLD_SIZE", "RANK", "LOCAL_RANK",
+                   "MASTER_ADDR", "MASTER_PORT", "DEXVIL_DDP_RENDEZVOUS"):
     os.environ.pop(_inherited, None)
 if "DEXVIL_EXPERTS_URL" not in os.environ and (WORKSPACE_MIRROR / "hand_dapg").is_dir():
     os.environ["DEXVIL_EXPERTS_URL"] = str(WORKSPACE_MIRROR)

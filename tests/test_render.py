@@ -8,7 +8,7 @@ import pytest
 
 import dexvil
 from dexvil import render
-from dexvil.render import create_renderer
+from dexvil.render import create_renderer, without_shadows
 from dexvil.tasks import TASKS
 
 
@@ -16,8 +16,7 @@ def mujoco_frames(env: dexvil.VisualHandEnv, cameras: list[str], quality: str) -
     """The frames `mujoco.Renderer` draws of `env`'s current state with dexvil's quality settings."""
     with mujoco.Renderer(env.model, env.size, env.size) as renderer:
         if quality == "fast":
-            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
-            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+            without_shadows(renderer.scene)
         original, env._renderer = env._renderer, renderer
         try:
             return [env.render_frame(camera) for camera in cameras]

@@ -21,7 +21,7 @@ from collections.abc import Mapping
 from dataclasses import MISSING, Field, fields, is_dataclass
 from typing import Any
 
-from dexvil.errors import ConfigError
+from dexvil.config import stored_fields
 from dexvil.workers import available_cores
 
 
@@ -136,31 +136,31 @@ def build(cls: type, namespace: argparse.Namespace, *, overrides: Mapping[str, A
 
 def flag_values(instance: Any) -> dict[str, Any]:
     """The namespace values that would build `instance` (for `--config`: a run's stored settings as defaults)."""
-    return stored_flag_values(type(instance), {field.name: getattr(instance, field.name) for field in fields(instance)})
+    return _flag_values(type(instance), {field.name: getattr(instance, field.name) for field in fields(instance)})
 
 
 def stored_flag_values(cls: type, stored: Mapping[str, Any]) -> dict[str, Any]:
-    """The namespace values of the fields of `cls` that `stored` holds (as `asdict` wrote them, or instances).
+    """The namespace values of the fields of `cls` that `stored` (a dict as `asdict` wrote it) holds.
 
     Fields it lacks keep their flag's default, so a run stored by an older dexvil that did not record a
     required field (a BC run's dataset) still gives its other settings; `build` asks for the rest.
     """
-    unknown = sorted(set(stored) - {field.name for field in fields(cls)})
-    if unknown:
-        raise ConfigError(f"{cls.__name__} has no field {', '.join(unknown)}.")
+    return _flag_values(cls, stored_fields(cls, stored))
+
+
+def _flag_values(cls: type, present: Mapping[str, Any]) -> dict[str, Any]:
     hints = typing.get_type_hints(cls)
     values: dict[str, Any] = {}
     for field in fields(cls):
-        if field.name not in stored:
+        if field.name not in present:
             continue
-        value, hint = stored[field.name], hints[field.name]
+        value, hint = present[field.name], hints[field.name]
         if is_dataclass(hint):
-            values |= stored_flag_values(hint, value if isinstance(value, Mapping) else
-                                         {inner.name: getattr(value, inner.name) for inner in fields(value)})
+            values |= flag_values(value)
         elif "choices" in field.metadata:
             values[dest(field)] = {v: label for label, v in field.metadata["choices"].items()}[value]
         elif not _is_mapping(hint):
-            values[dest(field)] = tuple(value) if typing.get_origin(hint) is tuple and isinstance(value, list) else value
+            values[dest(field)] = value
     return values
 
 

@@ -61,7 +61,8 @@ def config_defaults(path: Path, algorithm: str) -> dict:
     run = _stored_run(path)
     if run.algo != algorithm:
         raise ConfigError(f"{path} is a {run.algo} run, not {algorithm}: run `dexvil train {run.algo} --config {path}`.")
-    return {**stored_flag_values(ALGORITHMS.get(run.algo).config, run.algo_config), **flag_values(run.options()), **dict(run.model.encoder_options),
+    algorithm_values = stored_flag_values(ALGORITHMS.get(run.algo).config, run.algo_config)
+    return {**algorithm_values, **flag_values(run.options()), **dict(run.model.encoder_options),
             **flag_values(trainer_options(run))}
 
 

@@ -287,6 +287,14 @@ def read_run_config(run: Path) -> RunConfig:
 
 def from_fields(cls: type, values: Mapping[str, Any]) -> Any:
     """A dataclass from a dict as `asdict` wrote it: nested dataclasses and tuples rebuilt, unknown keys refused."""
+    return cls(**stored_fields(cls, values))
+
+
+def stored_fields(cls: type, values: Mapping[str, Any]) -> dict[str, Any]:
+    """The field values of `cls` that a dict as `asdict` wrote it holds (nested dataclasses and tuples rebuilt).
+
+    Unknown keys are refused; fields the dict lacks stay absent (`from_fields` then needs their defaults).
+    """
     hints = typing.get_type_hints(cls)
     known = {f.name: f for f in fields(cls) if f.init}
     unknown = sorted(set(values) - set(known))
@@ -300,7 +308,7 @@ def from_fields(cls: type, values: Mapping[str, Any]) -> Any:
         elif typing.get_origin(hint) is tuple and isinstance(value, list):
             value = tuple(value)
         built[name] = value
-    return cls(**built)
+    return built
 
 
 def _as_dict(value: Any) -> dict:

@@ -72,8 +72,6 @@ def create_renderer(model: mujoco.MjModel, size: int, quality: str = "fast") -> 
     in software GL, benchmarks/bench_env.py); `"paper"` keeps MuJoCo's defaults. The fast
     setting changes `model.vis`, so give each env its own model.
     """
-    import mujoco
-
     if quality not in QUALITIES:
         raise ConfigError(f"Unknown render quality {quality!r}: choose one of {', '.join(QUALITIES)}.")
     if quality == "fast":
@@ -89,9 +87,17 @@ def create_renderer(model: mujoco.MjModel, size: int, quality: str = "fast") -> 
             f"Could not create an OpenGL context with MUJOCO_GL={backend!r} ({error}); {hint}."
         ) from error
     if quality == "fast":
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        without_shadows(renderer.scene)
     return renderer
+
+
+def without_shadows(scene: mujoco.MjvScene) -> mujoco.MjvScene:
+    """`scene` with fast quality's flags: no shadows, no reflections (multisampling is the model's setting)."""
+    import mujoco
+
+    scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+    scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+    return scene
 
 
 class FrameRenderer:
