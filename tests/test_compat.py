@@ -53,11 +53,13 @@ def test_a_flatten_run_of_the_old_format_drops_its_unused_keypoints(tmp_path):
 
 
 def test_every_committed_result_file_loads_and_plots(tmp_path):
-    results = read_results(DOCS_RESULTS)
-    assert len(results) >= 20 and all(0.0 <= r["success_rate"] <= 1.0 for r in results)
-    for folder in ("cpu-long", "fig4"):
-        copy = shutil.copytree(DOCS_RESULTS / folder, tmp_path / folder)
-        assert plot_reproduction(copy), folder
+    for root, budget in ((DOCS_RESULTS, "cpu"), (DOCS_RESULTS / "cpu-long", "cpu-long")):
+        results = read_results(root)
+        assert len(results) >= 12 and all(0.0 <= r["success_rate"] <= 1.0 for r in results)
+        assert {r["budget"] for r in results} == {budget}, "a sweep inside another's folder is not part of it"
+    copy = shutil.copytree(DOCS_RESULTS, tmp_path / "results")
+    for root in (copy, copy / "cpu-long"):
+        assert root / "summary.md" in plot_reproduction(root)
 
 
 def test_config_of_an_old_bc_run_gives_its_settings_and_asks_for_the_dataset_it_did_not_record(door_dataset, tmp_path,

@@ -5,7 +5,17 @@ import json
 import pytest
 
 from dexvil.cli import main
-from dexvil.experiments import BUDGETS, FINAL_SEED, PAPER_TABLE1, TABLE1_CAMERAS, plan, read_results
+from dexvil.evaluate import seed_bootstrap_interval
+from dexvil.experiments import (
+    BUDGETS,
+    FINAL_SEED,
+    PAPER_FIGURES,
+    PAPER_TABLE1,
+    TABLE1_CAMERAS,
+    plan,
+    read_results,
+)
+from dexvil.plots import plot_reproduction
 
 pytest.importorskip("stable_baselines3")
 
@@ -84,6 +94,34 @@ def test_rerun_skips_finished_runs_and_plot_uses_the_json_alone(smoke, capsys):
     capsys.readouterr()
     assert main(["plot", str(smoke)]) == 0
     assert "fig4_pen.png" in capsys.readouterr().out and (smoke / "fig4" / "fig4_pen.png").is_file()
+
+
+def _summary_rows(path):
+    """summary.md's table as {(experiment, task, run): the other cells}."""
+    rows = [[cell.strip() for cell in line.split("|")[1:-1]] for line in path.read_text().splitlines()
+            if line.startswith(("| fig", "| table1"))]
+    table = {tuple(cells[:3]): cells[3:] for cells in rows}
+    assert len(table) == len(rows), "one row per run"
+    return table
+
+
+def test_summary_sets_every_paper_number_beside_the_measured_one(smoke):
+    assert smoke / "summary.md" in plot_reproduction(smoke)
+    rows = _summary_rows(smoke / "summary.md")
+    for (experiment, task, name), paper in PAPER_FIGURES.items():
+        assert rows[experiment, task, name][0] == paper
+    assert rows["fig4", "hammer", "bc"][1:] == ["not run yet"] + [""] * 6
+    table1 = {key: cells for key, cells in rows.items() if key[0] == "table1"}
+    assert len(table1) == 16 and rows["table1", "pen", "view_5, no-touch"][:2] == ["0.76", "not run yet"]
+    assert [rows["table1", "pen", f"{view}, touch"][0] for view in TABLE1_CAMERAS] == [
+        f"{p / 100:.2f}" for p in PAPER_TABLE1[True]] + ["–", "–"]
+    bc = json.loads((smoke / "fig4" / "pen" / "bc" / "seed0" / "result.json").read_text())
+    rate = bc["final"]["success_rate"]
+    low, high = seed_bootstrap_interval([rate], [2])
+    assert rows["fig4", "pen", "bc"] == ["0.70", f"**{rate:.2f}** ({low:.2f}-{high:.2f})", f"{rate:.2f} (2 episodes)",
+                                         "1", "hand_dapg", "32²", f"2, {bc['curve'][-1]['steps']}",
+                                         f"{bc['wall_seconds'] / 60:.0f} min"]
+    assert rows["fig5", "pen", "touch"][1:] == rows["fig4", "pen", "dagger"][1:], "the same run"
 
 
 def _check_table1(out, views):

@@ -23,6 +23,19 @@ TABLE1_CAMERAS = TABLE1_VIEWS + TABLE1_SEE_THROUGH
 """Every camera Table I is run on."""
 PAPER_TABLE1 = {False: (88, 91, 88, 83, 76, 91), True: (89, 93, 93, 87, 84, 93)}
 """The paper's Table I, success % per view, without and with touch (contact sensing)."""
+PAPER_FIGURES = {
+    ("fig4", "door", "bc"): "close to 1.00", ("fig4", "door", "dagger"): "close to 1.00",
+    ("fig4", "door", "visual-rl"): "far below",
+    ("fig4", "hammer", "bc"): "close to 1.00", ("fig4", "hammer", "dagger"): "close to 1.00",
+    ("fig4", "hammer", "visual-rl"): "far below",
+    ("fig4", "pen", "bc"): "0.70", ("fig4", "pen", "dagger"): "0.85", ("fig4", "pen", "visual-rl"): "far below",
+    ("fig4", "relocate", "bc"): "below DAgger", ("fig4", "relocate", "dagger"): "0.83",
+    ("fig4", "relocate", "visual-rl"): "far below",
+    ("fig5", "pen", "touch"): "0.93 (Table I, vil_camera)", ("fig5", "pen", "no-touch"): "0.91 (Table I, vil_camera)",
+    ("fig5", "relocate", "touch"): "0.83", ("fig5", "relocate", "no-touch"): "0.76",
+}
+"""The paper's Fig. 4 and Fig. 5 at their last point, (experiment, task, run name) -> success as the paper states it
+(its text for pen and relocate; door and hammer read off its curves; visual RL is far below imitation everywhere)."""
 RESULT = "result.json"
 FINAL_EPISODES = "final_episodes.json"
 """Beside a result.json: the final student's per-episode results on the held-out final seeds."""
@@ -134,5 +147,7 @@ def plan(experiment: str, tasks: tuple[str, ...], seeds: int, rl_seeds: int | No
 
 
 def read_results(root: Path) -> list[dict]:
-    """Every result.json under `root`."""
-    return [read_json(path, "rerun that experiment's run, or restore the file") for path in sorted(Path(root).rglob(RESULT))]
+    """Every result.json of the sweep at `root`, in its experiments' folders (another sweep kept inside it, such as
+    docs/results/cpu-long in docs/results, is not part of it)."""
+    return [read_json(path, "rerun that experiment's run, or restore the file")
+            for experiment in EXPERIMENTS for path in sorted((Path(root) / experiment).rglob(RESULT))]

@@ -75,8 +75,10 @@ def plot_dagger_curve(run: Path, out: Path | None = None) -> Path:
 
 
 def plot_reproduction(root: Path) -> list[Path]:
-    """Fig. 4 and Fig. 5 PNGs per task and Table I as markdown, from the result.json files under `root`."""
+    """Fig. 4 and Fig. 5 PNGs per task, Table I and the summary beside the paper as markdown, from the result.json
+    files under `root`."""
     from dexvil.experiments import read_results
+    from dexvil.summary import SUMMARY, write_summary
 
     results = read_results(root)
     if not results:
@@ -90,6 +92,7 @@ def plot_reproduction(root: Path) -> list[Path]:
     table = [r for r in results if r["experiment"] == "table1"]
     if table:
         written.append(_write_table1(table, Path(root) / "table1" / "table1.md"))
+    written.append(write_summary(results, Path(root) / SUMMARY))
     return written
 
 
