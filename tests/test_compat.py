@@ -12,6 +12,7 @@ from dexvil.experiments import read_results
 from dexvil.models import VisuomotorPolicy
 from dexvil.plots import plot_reproduction
 from dexvil.policy import load_model, save_checkpoint
+from dexvil.summary import write_summary
 
 DOCS_RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 
@@ -60,6 +61,13 @@ def test_every_committed_result_file_loads_and_plots(tmp_path):
     copy = shutil.copytree(DOCS_RESULTS, tmp_path / "results")
     for root in (copy, copy / "cpu-long"):
         assert root / "summary.md" in plot_reproduction(root)
+
+
+def test_the_readme_summary_is_the_one_the_committed_cpu_long_results_give(tmp_path):
+    summary = write_summary(read_results(DOCS_RESULTS / "cpu-long"), tmp_path / "summary.md").read_text()
+    table = [line for line in summary.splitlines() if line.startswith("|")]
+    readme = (DOCS_RESULTS.parents[1] / "README.md").read_text()
+    assert len(table) == 34 and "\n".join(table) in readme, "copy docs/results/cpu-long/summary.md's table"
 
 
 def test_config_of_an_old_bc_run_gives_its_settings_and_asks_for_the_dataset_it_did_not_record(door_dataset, tmp_path,

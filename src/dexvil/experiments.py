@@ -29,7 +29,7 @@ PAPER_FIGURES = {
     ("fig4", "hammer", "bc"): "close to 1.00", ("fig4", "hammer", "dagger"): "close to 1.00",
     ("fig4", "hammer", "visual-rl"): "far below",
     ("fig4", "pen", "bc"): "0.70", ("fig4", "pen", "dagger"): "0.85", ("fig4", "pen", "visual-rl"): "far below",
-    ("fig4", "relocate", "bc"): "below DAgger", ("fig4", "relocate", "dagger"): "0.83",
+    ("fig4", "relocate", "bc"): "–", ("fig4", "relocate", "dagger"): "0.83",
     ("fig4", "relocate", "visual-rl"): "far below",
     ("fig5", "pen", "touch"): "0.93 (Table I, vil_camera)", ("fig5", "pen", "no-touch"): "0.91 (Table I, vil_camera)",
     ("fig5", "relocate", "touch"): "0.83", ("fig5", "relocate", "no-touch"): "0.76",
