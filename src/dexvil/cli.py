@@ -409,7 +409,7 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
     evaluate_run.set_defaults(handler=_eval)
 
     plot = commands.add_parser("plot", help="PNGs of a run (learning curve, DAgger rounds) or of a `dexvil reproduce` "
-                               "folder (figures, Table I), from its JSON files alone")
+                               "folder (figures, Table I, summary.md beside the paper), from its JSON files alone")
     plot.add_argument("run", help="run folder, or a `dexvil reproduce --out` folder")
     plot.add_argument("--out", help="PNG path of a run's curve (default: RUN/learning_curve.png)")
     plot.set_defaults(handler=_plot)
