@@ -143,13 +143,13 @@ def _write_table1(runs: list[dict], out: Path) -> Path:
 
     from dexvil.evaluate import seed_bootstrap_interval
     from dexvil.experiments import PAPER_TABLE1, TABLE1_CAMERAS, TABLE1_SEE_THROUGH
+    from dexvil.summary import final_point
 
     def measured(view: str, touch: str) -> str:
         cell_runs = [r for r in runs if r["name"] == f"{view}/{touch}"]
         if not cell_runs:
             return "–"
-        rates = [r.get("final", r)["success_rate"] for r in cell_runs]
-        episodes = [r["final"]["episodes"] if "final" in r else r["settings"]["eval_episodes"] for r in cell_runs]
+        rates, episodes = zip(*(final_point(r) for r in cell_runs))
         low, high = seed_bootstrap_interval(rates, episodes)
         return f"{100 * np.mean(rates):.0f} ({100 * low:.0f}-{100 * high:.0f}, n={len(rates)})"
 
