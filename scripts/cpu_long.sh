@@ -4,9 +4,9 @@
 #   scripts/cpu_long.sh [OUT]        # default OUT: results-cpu-long (git-ignored)
 #
 # OUT holds the runs (datasets, checkpoints: large). After each sweep, every finished run's result.json and
-# final_episodes.json, and the figures and Table I, are copied into docs/results/cpu-long/ (small, committed);
-# at the start they are copied back into OUT, so a fresh checkout skips the runs that have finished. A run that
-# was interrupted resumes from its own folder in OUT (by round, epoch or PPO iteration) when OUT is kept.
+# final_episodes.json, the figures, Table I and summary.md (every paper number beside dexvil's) are copied into
+# docs/results/cpu-long/ (small, committed); at the start they are copied back into OUT, so a fresh checkout
+# skips the runs that have finished. A run that was interrupted resumes from its own folder in OUT (by round, epoch or PPO iteration) when OUT is kept.
 # Run it from a worktree at a fixed commit: workers import the package from the source tree as it is.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -15,8 +15,8 @@ DOCS=docs/results/cpu-long
 DEXVIL=${DEXVIL:-dexvil}
 
 copy_results() {  # copy_results FROM TO: result files, figures and tables, keeping the folder layout
-    (cd "$1" && find . \( -name result.json -o -name final_episodes.json -o -name '*.png' -o -name table1.md \) \
-        -not -path '*/run/*' -print0) | while IFS= read -r -d '' file; do
+    (cd "$1" && find . \( -name result.json -o -name final_episodes.json -o -name '*.png' -o -name table1.md \
+        -o -name summary.md \) -not -path '*/run/*' -print0) | while IFS= read -r -d '' file; do
         mkdir -p "$2/$(dirname "$file")" && cp "$1/$file" "$2/$file"
     done
 }
