@@ -6,7 +6,8 @@
 # OUT holds the runs (datasets, checkpoints: large). After each sweep, every finished run's result.json and
 # final_episodes.json, the figures, Table I and summary.md (every paper number beside dexvil's) are copied into
 # docs/results/cpu-long/ (small, committed); at the start they are copied back into OUT, so a fresh checkout
-# skips the runs that have finished. A run that was interrupted resumes from its own folder in OUT (by round, epoch or PPO iteration) when OUT is kept.
+# skips the runs that have finished. A run that was interrupted resumes from its own folder in OUT (by round,
+# epoch or PPO iteration) when OUT is kept.
 # Run it from a worktree at a fixed commit: workers import the package from the source tree as it is.
 set -euo pipefail
 cd "$(dirname "$0")/.."
