@@ -127,6 +127,19 @@ def test_cli_train_eval_video_and_plot(door_dataset, tmp_path, capsys):
     assert "is not a dexvil run" in capsys.readouterr().err
 
 
+def test_plot_compares_the_held_out_success_of_several_runs(trained_run, tmp_path, capsys):
+    other = shutil.copytree(trained_run, tmp_path / "other")
+    compare = tmp_path / "figures" / "compare.png"
+    assert main(["plot", str(trained_run), str(other), "--out", str(compare)]) == 0
+    assert compare.stat().st_size > 10_000 and str(compare) in capsys.readouterr().out
+    assert main(["plot", str(trained_run), str(other)]) == 2
+    assert "Comparing several runs needs --out" in capsys.readouterr().err
+    first_epoch = (other / "metrics.jsonl").read_text().splitlines()[0]  # trained_run evaluates after epoch 2 only
+    (other / "metrics.jsonl").write_text(first_epoch + "\n")
+    assert main(["plot", str(trained_run), str(other), "--out", str(compare)]) == 2
+    assert f"{other} has no held-out evaluation to compare" in capsys.readouterr().err
+
+
 def test_resume_of_a_run_interrupted_before_its_first_checkpoint_starts_it(trained_run, door_dataset, tmp_path):
     run = tmp_path / "early"
     shutil.copytree(trained_run, run)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from dexvil.cli_args import worker_count
 from dexvil.cli_train import add_train_parser, config_defaults, named_algorithm
-from dexvil.errors import DexvilError
+from dexvil.errors import ConfigError, DexvilError
 from dexvil.experts.manifest import DEFAULT_VARIANT, VARIANTS
 from dexvil.interrupts import interrupts_kept
 from dexvil.tasks import TASKS
@@ -286,9 +286,14 @@ def _eval(args: argparse.Namespace) -> int:
 
 def _plot(args: argparse.Namespace) -> int:
     from dexvil.metrics import DAGGER_ROUNDS, METRICS
-    from dexvil.plots import plot_dagger_curve, plot_learning_curve, plot_reproduction
+    from dexvil.plots import plot_comparison, plot_dagger_curve, plot_learning_curve, plot_reproduction
 
-    run = Path(args.run)
+    if len(args.run) > 1:
+        if not args.out:
+            raise ConfigError("Comparing several runs needs --out: the PNG path of the comparison.")
+        print(plot_comparison([Path(run) for run in args.run], Path(args.out)))
+        return 0
+    run = Path(args.run[0])
     if not (run / METRICS).is_file() and run.is_dir():
         for path in plot_reproduction(run):
             print(path)
@@ -408,10 +413,12 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
     evaluate_run.add_argument("--video-episodes", type=int, default=3, help="episodes in the video (default: 3)")
     evaluate_run.set_defaults(handler=_eval)
 
-    plot = commands.add_parser("plot", help="PNGs of a run (learning curve, DAgger rounds) or of a `dexvil reproduce` "
-                               "folder (figures, Table I, summary.md beside the paper), from its JSON files alone")
-    plot.add_argument("run", help="run folder, or a `dexvil reproduce --out` folder")
-    plot.add_argument("--out", help="PNG path of a run's curve (default: RUN/learning_curve.png)")
+    plot = commands.add_parser("plot", help="PNGs of a run (learning curve, DAgger rounds), of several runs (their "
+                               "held-out success side by side) or of a `dexvil reproduce` folder (figures, Table I, "
+                               "summary.md beside the paper), from their JSON files alone")
+    plot.add_argument("run", nargs="+", help="run folder(s), or a `dexvil reproduce --out` folder")
+    plot.add_argument("--out", help="PNG path of a run's curve (default: RUN/learning_curve.png), or of the "
+                                    "comparison of several runs (required then)")
     plot.set_defaults(handler=_plot)
 
     from dexvil.experiments import BUDGETS, EXPERIMENTS, TABLE1_CAMERAS

@@ -51,6 +51,37 @@ def plot_learning_curve(run: Path, out: Path | None = None) -> Path:
     return out
 
 
+def plot_comparison(runs: list[Path], out: Path) -> Path:
+    """Held-out success of several runs against gradient steps and training time, each evaluation with its Wilson
+    95% interval: one line per run, labelled by its folder."""
+    runs = [Path(run) for run in runs]
+    figure, axes = plt.subplots(1, 2, figsize=(10, 3.8), dpi=110, sharey=True)
+    for run in runs:
+        evaluations = [m for m in _records(run, METRICS, "train a run first") if m.get("success_rate") is not None]
+        if not evaluations:
+            raise MissingFileError(f"{run} has no held-out evaluation to compare: train it with --eval-episodes N.")
+        success = [m["success_rate"] for m in evaluations]
+        low, high = zip(*(m["success_ci95"] for m in evaluations))
+        label = str(run) if len({r.name for r in runs}) < len(runs) else run.name
+        below = [rate - bound for rate, bound in zip(success, low)]
+        above = [bound - rate for rate, bound in zip(success, high)]
+        for axis, key in zip(axes, ("step", "train_seconds")):
+            axis.errorbar([m[key] for m in evaluations], success, yerr=[below, above], fmt="o-", capsize=3,
+                          label=label)
+    axes[0].set_xlabel("gradient steps")
+    axes[1].set_xlabel("training time (s)")
+    axes[0].set_ylabel("held-out success")
+    axes[0].set_ylim(-0.02, 1.05)
+    axes[0].legend(loc="best", fontsize=8)
+    figure.suptitle("held-out success (95% Wilson interval)", fontsize=10)
+    figure.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(out)
+    plt.close(figure)
+    return out
+
+
 def plot_dagger_curve(run: Path, out: Path | None = None) -> Path:
     """DAgger's student success per round against trajectories, wall time and gradient steps."""
     run = Path(run)
