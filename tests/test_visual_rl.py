@@ -70,6 +70,7 @@ def test_resume_continues_from_the_checkpoint(rl_run, tmp_path):
                              resume=True, progress=False)
     lines = [json.loads(line) for line in (copy / "metrics.jsonl").read_text().splitlines()]
     assert [m["timesteps"] for m in lines] == [32, 64, 96] and result.epochs == 3
+    assert json.loads((copy / "config.json").read_text())["train"]["timesteps"] == 96, "the settings it ends with"
     with pytest.raises(Exception, match="already holds a run: pass --resume"):
         train_visual_rl(task="door", out=copy, size=32, config=TINY, progress=False)
 

@@ -10,7 +10,6 @@ algorithm builds it with `compose_run_config`, from env_args (a dataset's, or a 
 
 from __future__ import annotations
 
-import json
 import typing
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields, is_dataclass
@@ -19,7 +18,7 @@ from typing import Any, ClassVar, Literal
 
 from dexvil.encoders import ENCODERS, default_options
 from dexvil.errors import ConfigError, DexvilError
-from dexvil.jsonio import read_json
+from dexvil.jsonio import read_json, write_json
 from dexvil.registry import Registry, resolve
 from dexvil.tasks import get_task
 
@@ -268,7 +267,7 @@ def task_env_args(task: str, size: int, camera: str | None) -> dict[str, Any]:
 def write_run_config(run: Path, config: RunConfig) -> None:
     run = Path(run)
     run.mkdir(parents=True, exist_ok=True)
-    (run / CONFIG).write_text(json.dumps(config.as_dict(), indent=2) + "\n")
+    write_json(run / CONFIG, config.as_dict())
 
 
 def read_run_config(run: Path) -> RunConfig:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hashlib
-import json
 import math
 import pickle
 from collections.abc import Callable, Mapping, Sequence
@@ -15,7 +14,7 @@ import numpy as np
 
 from dexvil.config import EnvConfig
 from dexvil.errors import ConfigError, CorruptFileError
-from dexvil.jsonio import read_json
+from dexvil.jsonio import read_json, write_json
 from dexvil.rollout import EpisodeResult, Policy, run_episode, run_episodes
 from dexvil.video import write_video
 
@@ -182,7 +181,7 @@ def evaluate_run(run: Path, episodes: int, *, seed: int = 10000, workers: int = 
                                        progress=progress)
     report = {"run": str(run), "task": config.env.task, "seeds": [seed, seed + episodes - 1], **summary.as_dict(),
               "checkpoint_sha256": weights, "per_episode": [asdict(r) for r in results]}
-    path.write_text(json.dumps(report, indent=2) + "\n")
+    write_json(path, report)
     return report
 
 

@@ -1,12 +1,24 @@
-"""Reading the JSON files dexvil writes, with one sentence for a file that no longer parses."""
+"""The JSON files dexvil writes: written whole or not at all, read with one sentence for a file that no longer
+parses."""
 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Any
 
 from dexvil.errors import CorruptFileError
+
+
+def write_json(path: Path, value: Any, *, indent: int = 2) -> Path:
+    """Write `value` to `path` through a temporary file and a rename, so that a kill mid-write leaves the old file
+    (or none), never a truncated one."""
+    path = Path(path)
+    partial = path.with_name(f".{path.name}.partial")
+    partial.write_text(json.dumps(value, indent=indent) + "\n")
+    os.replace(partial, path)
+    return path
 
 
 def read_json(path: Path, fix: str) -> Any:

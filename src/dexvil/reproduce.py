@@ -13,7 +13,6 @@ so both curves have the same trajectories and gradient steps at each point.
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -36,7 +35,7 @@ from dexvil.experiments import (
     RunSpec,
     plan,
 )
-from dexvil.jsonio import read_json
+from dexvil.jsonio import read_json, write_json
 from dexvil.metrics import METRICS, read_metrics, read_rounds
 from dexvil.plots import contact_sheet
 from dexvil.workers import get_executor, report_above
@@ -95,7 +94,7 @@ def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) 
               "expert": settings.expert_for(spec.task)}
     if final:
         result["final"] = final
-    path.write_text(json.dumps(result, indent=2) + "\n")
+    write_json(path, result)
     return path
 
 
@@ -108,7 +107,7 @@ def _final_evaluation(spec: RunSpec, budget: Budget, out: Path, progress: bool) 
                           progress=progress, reuse=True)
     episodes = [{"seed": e["seed"], "success": e["success"], "goal_achieved_steps": e["goal_achieved_steps"],
                  "steps": e["length"]} for e in report["per_episode"]]
-    (spec.folder(out) / FINAL_EPISODES).write_text(json.dumps(episodes, indent=1) + "\n")
+    write_json(spec.folder(out) / FINAL_EPISODES, episodes, indent=1)
     return {"success_rate": report["success_rate"], "success_ci95": report["success_ci95"],
             "episodes": report["episodes"], "seeds": report["seeds"]}
 

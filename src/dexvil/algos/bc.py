@@ -121,9 +121,10 @@ def fit(
     with open_hdf5(dataset) as file:
         check_sampler(config.sampler, config.window, episode_lengths(file, "train"), dataset)
     run_config = _checked_run_config(out, run, resume) if group.is_main else None
-    if group.is_main and not resume:
-        write_run_config(out, run_config)
-        clear_metrics(out)
+    if group.is_main:
+        write_run_config(out, run_config)  # a resumed run's too: config.json holds the trainer settings it ends with
+        if not resume:
+            clear_metrics(out)
     group.barrier()  # the other ranks read the run config rank 0 checked and wrote
     if run_config is None:
         run_config = replace(read_run_config(out), train=run.train)

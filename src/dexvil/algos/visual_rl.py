@@ -101,8 +101,8 @@ def train_visual_rl(
     if resume:
         progress_state = _restore(out, ppo, venv)
     else:
-        write_run_config(out, run_config)
         clear_metrics(out)
+    write_run_config(out, run_config)  # a resumed run's too: config.json holds the trainer settings it ends with
     venv.seed(config.seed + progress_state["epoch"])
     counter = _EpisodeCounter()
     per_iteration = config.n_steps * config.envs
