@@ -48,7 +48,7 @@ def test_resume_continues_the_same_run(trained_run, door_dataset, tmp_path):
         train_bc(dataset=door_dataset, out=run, config=logged, progress=False)
     result = train_bc(dataset=door_dataset, out=run, config=replace(logged, epochs=3), resume=True, progress=False)
     assert (result.epochs, result.steps) == (3, 30)
-    assert read_run_config(run).train.epochs == 3, "config.json holds the settings the run ends with"
+    assert read_run_config(run).train["epochs"] == 3, "config.json holds the settings the run ends with"
     assert [json.loads(line)["epoch"] for line in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2, 3]
     assert [step for step, _ in tensorboard_scalars(run, "epoch")] == [640, 1280, 1920], "the resumed run's too"
 

@@ -21,6 +21,7 @@ from dexvil.data.dataset import (
 )
 from dexvil.data.episode import Episode
 from dexvil.data.hdf5 import DatasetError, DemoWriter, write_stats
+from dexvil.data.inspect import inspect_dataset
 
 LENGTHS = {0: 4, 1: 2, 2: 5, 9: 3}
 ENV_ARGS = {"task": "door", "cameras": ["vil_camera", "fixed"], "size": 4, "quality": "fast", "horizon": 200,
@@ -146,6 +147,23 @@ def test_statistics_of_a_file_without_a_train_split_are_its_own(tmp_path):
     with pytest.raises(DatasetError, match=r"has no 'train' episodes \(episode i is validation when i % 10 == 9\): "
                                            r"collect more episodes or use split='all'\.$"):
         DemoDataset(path)
+
+
+def test_close_counts_an_episode_a_ctrl_c_left_on_disk_and_drops_a_half_written_one(tmp_path):
+    path = tmp_path / "cut.hdf5"
+    writer = DemoWriter(path, ENV_ARGS, compression="none")
+    writer.write(0, _episode(0, 4))
+    writer._write(1, _episode(1, 2))  # a Ctrl-C inside write() after the episode is complete, before the bookkeeping
+    writer._file["data"].create_group("demo_2").create_dataset("actions", data=np.zeros((5, 2)))  # one cut mid-write
+    assert writer.done_indices() == {0}
+    writer.close()
+    assert writer.done_indices() == {0, 1}, "what the interrupted-message counts"
+    info = inspect_dataset(path)
+    assert (info.episodes, info.train_episodes, info.broken) == (2, 2, {})
+    with h5py.File(path) as file:
+        assert int(file["data"].attrs["total"]) == 6
+    train = DemoDataset(path, frames=1, split="train")
+    assert [train[i]["action"][0].item() for i in range(len(train))] == [0, 1, 2, 3, 10, 11], "(episode, step) codes"
 
 
 def test_refusals_name_the_problem(coded, tmp_path):

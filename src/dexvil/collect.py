@@ -101,6 +101,7 @@ def collect(config: CollectConfig, *, progress: bool = True) -> CollectReport:
                 bar.set_postfix(frames_per_s=f"{frames / (time.perf_counter() - start):.0f}",
                                 kept=writer.num_demos)
         except KeyboardInterrupt:
+            writer.close()  # counts an episode whose write the interrupt cut short after it was on disk
             raise KeyboardInterrupt(
                 f"interrupted: {len(writer.done_indices())} of {config.episodes} episodes are saved in "
                 f"{config.out}; rerun the same command to resume."

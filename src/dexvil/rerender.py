@@ -95,6 +95,7 @@ def rerender(
                     bar.update(1)
                     bar.set_postfix(frames_per_s=f"{frames / (time.perf_counter() - start):.0f}")
             except KeyboardInterrupt:
+                writer.close()  # counts an episode whose write the interrupt cut short after it was on disk
                 raise KeyboardInterrupt(
                     f"interrupted: {len(writer.done_indices())} of {len(demos)} episodes are rendered in {out}; "
                     "rerun the same command to resume."

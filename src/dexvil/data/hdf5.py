@@ -198,13 +198,18 @@ class DemoWriter:
         # A version 1 file being resumed is brought to version 2 (its metadata only).
         data.attrs["env_args"] = json.dumps(robomimic_env_args(self.env_args))
         data.attrs["format_version"] = FORMAT_VERSION
-        for name in unfinished_demos(self._file):
-            del data[name]  # an episode interrupted mid-write: it is recorded again
-        # Kept in memory from here on, so writing episode n does not rescan the n before it.
-        self._finished = completed_demos(self._file)
+        self._read_finished()
         self._rejected = set(rejected_episodes(self._file))
-        data.attrs["total"] = sum(int(data[name].attrs["num_samples"]) for name in self._finished)
         self._sync()
+
+    def _read_finished(self) -> None:
+        """Take the finished episodes from the file itself, dropping any an interrupt left half-written (it is
+        recorded again); kept in memory from here on, so writing episode n does not rescan the n before it."""
+        data = self._file["data"]
+        for name in unfinished_demos(self._file):
+            del data[name]
+        self._finished = completed_demos(self._file)
+        data.attrs["total"] = sum(int(data[name].attrs["num_samples"]) for name in self._finished)
 
     def ensure_attr(self, name: str, value: dict[str, Any]) -> None:
         """Store `value` as /data attr `name`, or refuse if the file already holds another."""
@@ -305,10 +310,19 @@ class DemoWriter:
         os.fsync(self._file.id.get_vfd_handle())
 
     def close(self) -> None:
-        """Store normalisation statistics over the train demos, then close."""
+        """Settle what an interrupt may have cut short, store normalisation statistics over the train demos, then
+        close.
+
+        A Ctrl-C can land inside `write` after the episode is complete on disk but before the masks or the
+        writer's count include it: the file is the truth, so `done_indices()` after `close()` counts it.
+        """
         if not self._file.id.valid:
             return
         try:
+            finished = self._finished
+            self._read_finished()
+            if self._finished != finished:
+                self._update_masks(self._finished)
             train = split_demos(self._file, "train")
             if train and stored_stats(self._file, train) is None:
                 write_stats(self._file, compute_stats(self._file, train), train)
