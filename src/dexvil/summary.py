@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -53,7 +53,7 @@ def measured_cells(runs: Sequence[dict]) -> list[str]:
             f"{last['trajectories']}, {last.get('steps', '–')}", wall]
 
 
-def _joined(values) -> str:
+def _joined(values: Iterable[str]) -> str:
     return ", ".join(sorted(set(values)))
 
 
