@@ -145,6 +145,7 @@ def _demo(args: argparse.Namespace) -> int:
     from dexvil.collect import CollectConfig, collect
     from dexvil.evaluate import record_video
     from dexvil.experts import load_expert
+    from dexvil.jsonio import write_json
     from dexvil.plots import plot_learning_curve
     from dexvil.policy import StudentPolicy, read_run_config
 
@@ -181,10 +182,10 @@ def _demo(args: argparse.Namespace) -> int:
         f"The whole demo took {minutes:.1f} min. Video: {video}; learning curve: {curve}; run: {run}."
     )
     (out / "summary.md").write_text(paragraph + "\n")
-    (out / "summary.json").write_text(json.dumps({
+    write_json(out / "summary.json", {
         "task": args.task, "demos": collected.kept, "size": args.size, "epochs": trained.epochs,
         "train_seconds": trained.train_seconds, "success_rate": trained.success_rate,
-        "success_ci95": trained.success_ci95, "episodes": trained.eval_episodes, "minutes": minutes}, indent=2) + "\n")
+        "success_ci95": trained.success_ci95, "episodes": trained.eval_episodes, "minutes": minutes})
     print(f"[5/5] summary (also in {out / 'summary.md'}):")
     print(paragraph)
     return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 from dexvil.errors import MissingFileError
 
@@ -55,27 +56,38 @@ def plot_comparison(runs: list[Path], out: Path) -> Path:
     """Held-out success of several runs against gradient steps and training time, each evaluation with its Wilson
     95% interval: one line per run, labelled by its folder."""
     runs = [Path(run) for run in runs]
-    figure, axes = plt.subplots(1, 2, figsize=(10, 3.8), dpi=110, sharey=True)
+    names_clash = len({run.name for run in runs}) < len(runs)
+    figure, axes = _success_pair()
     for run in runs:
         evaluations = [m for m in _records(run, METRICS, "train a run first") if m.get("success_rate") is not None]
         if not evaluations:
             raise MissingFileError(f"{run} has no held-out evaluation to compare: train it with --eval-episodes N.")
         success = [m["success_rate"] for m in evaluations]
         low, high = zip(*(m["success_ci95"] for m in evaluations))
-        label = str(run) if len({r.name for r in runs}) < len(runs) else run.name
+        label = str(run) if names_clash else run.name
         below = [rate - bound for rate, bound in zip(success, low)]
         above = [bound - rate for rate, bound in zip(success, high)]
         for axis, key in zip(axes, ("step", "train_seconds")):
             axis.errorbar([m[key] for m in evaluations], success, yerr=[below, above], fmt="o-", capsize=3,
                           label=label)
-    axes[0].set_xlabel("gradient steps")
-    axes[1].set_xlabel("training time (s)")
+    return _save_success_pair(figure, axes, ("gradient steps", "training time (s)"),
+                              "held-out success (95% Wilson interval)", Path(out))
+
+
+def _success_pair() -> tuple[plt.Figure, np.ndarray]:
+    """A figure of two side-by-side axes sharing a held-out success scale."""
+    return plt.subplots(1, 2, figsize=(10, 3.8), dpi=110, sharey=True)
+
+
+def _save_success_pair(figure: plt.Figure, axes: np.ndarray, xlabels: tuple[str, str], title: str, out: Path) -> Path:
+    """Label and title a `_success_pair` figure, then write it to `out` as PNG."""
+    for axis, label in zip(axes, xlabels):
+        axis.set_xlabel(label)
     axes[0].set_ylabel("held-out success")
     axes[0].set_ylim(-0.02, 1.05)
     axes[0].legend(loc="best", fontsize=8)
-    figure.suptitle("held-out success (95% Wilson interval)", fontsize=10)
+    figure.suptitle(title, fontsize=10)
     figure.tight_layout()
-    out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(out)
     plt.close(figure)
@@ -131,11 +143,9 @@ def _plot_curves(runs: list[dict], out: Path, title: str) -> Path:
     """Success against trajectories and against wall time, one line per run name: the mean over seeds with a 95%
     interval resampling seeds and episodes (`seed_bootstrap_interval`); a diamond with its interval marks the
     final held-out evaluation where the budget has one."""
-    import numpy as np
-
     from dexvil.evaluate import seed_bootstrap_interval
 
-    figure, axes = plt.subplots(1, 2, figsize=(10, 3.8), dpi=110, sharey=True)
+    figure, axes = _success_pair()
     for name in sorted({r["name"] for r in runs}):
         named = [r for r in runs if r["name"] == name]
         curves = [r["curve"] for r in named]
@@ -145,33 +155,22 @@ def _plot_curves(runs: list[dict], out: Path, title: str) -> Path:
                              for c, r in zip(curves, named)])
         bands = np.array([seed_bootstrap_interval(success[:, i], episodes[:, i]) for i in range(points)])
         finals = [r["final"] for r in named if "final" in r]
+        if finals:
+            rate = np.mean([f["success_rate"] for f in finals])
+            low, high = seed_bootstrap_interval([f["success_rate"] for f in finals], [f["episodes"] for f in finals])
         for axis, key in zip(axes, ("trajectories", "wall_seconds")):
             x = np.array([[c[i][key] for i in range(points)] for c in curves]).mean(axis=0)
             line, = axis.plot(x, success.mean(axis=0), "o-", label=f"{name} ({len(curves)} seed(s))")
             axis.fill_between(x, bands[:, 0], bands[:, 1], color=line.get_color(), alpha=0.2)
             if finals:
-                rate = np.mean([f["success_rate"] for f in finals])
-                low, high = seed_bootstrap_interval([f["success_rate"] for f in finals], [f["episodes"] for f in finals])
                 axis.errorbar([x[-1]], [rate], yerr=[[rate - low], [high - rate]], fmt="D", color=line.get_color(),
                               capsize=3, markersize=5)
-    axes[0].set_xlabel("trajectories")
-    axes[1].set_xlabel("wall time (s)")
-    axes[0].set_ylabel("held-out success")
-    axes[0].set_ylim(-0.02, 1.05)
-    axes[0].legend(loc="best", fontsize=8)
-    figure.suptitle(f"{title}: mean over seeds, 95% interval over seeds and episodes (◆ final held-out)",
-                    fontsize=10)
-    figure.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(out)
-    plt.close(figure)
-    return out
+    return _save_success_pair(figure, axes, ("trajectories", "wall time (s)"),
+                              f"{title}: mean over seeds, 95% interval over seeds and episodes (◆ final held-out)", out)
 
 
 def _write_table1(runs: list[dict], out: Path) -> Path:
     """Markdown: success % per pen view, without and with touch, beside the paper's Table I."""
-    import numpy as np
-
     from dexvil.evaluate import seed_bootstrap_interval
     from dexvil.experiments import PAPER_TABLE1, TABLE1_CAMERAS, TABLE1_SEE_THROUGH
     from dexvil.summary import final_point
