@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -15,7 +14,7 @@ from safetensors.numpy import load_file, save_file
 
 from dexvil.errors import ConfigError, DexvilError, MissingFileError
 from dexvil.experts.pickle_reader import WEIGHT_NAMES
-from dexvil.jsonio import read_json
+from dexvil.jsonio import read_json, write_json
 
 _SCALE_EPS = 1e-8  # mjrl's FCNetwork divides by (in_scale + 1e-8)
 
@@ -85,11 +84,8 @@ class ExpertPolicy:
         weights_tmp = path.with_name(path.name + ".tmp")
         save_file({k: np.ascontiguousarray(v) for k, v in self.weights.items()}, str(weights_tmp))
         metadata = {**self.metadata, "weights_sha256": sha256_file(weights_tmp)}
-        meta_path = path.with_suffix(".json")
-        meta_tmp = meta_path.with_name(meta_path.name + ".tmp")
-        meta_tmp.write_text(json.dumps(metadata, indent=2, sort_keys=True) + "\n")
         os.replace(weights_tmp, path)
-        os.replace(meta_tmp, meta_path)
+        write_json(path.with_suffix(".json"), dict(sorted(metadata.items())))
 
     @classmethod
     def load(cls, path: Path) -> ExpertPolicy:
