@@ -85,7 +85,7 @@ class ExpertPolicy:
         save_file({k: np.ascontiguousarray(v) for k, v in self.weights.items()}, str(weights_tmp))
         metadata = {**self.metadata, "weights_sha256": sha256_file(weights_tmp)}
         os.replace(weights_tmp, path)
-        write_json(path.with_suffix(".json"), dict(sorted(metadata.items())))
+        write_json(path.with_suffix(".json"), metadata, sort_keys=True)
 
     @classmethod
     def load(cls, path: Path) -> ExpertPolicy:
