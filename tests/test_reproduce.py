@@ -22,7 +22,8 @@ pytest.importorskip("stable_baselines3")
 
 def test_budgets_per_task():
     long = BUDGETS["cpu-long"]
-    assert (long.size_for("pen"), long.size_for("relocate"), long.size_for("door")) == (64, 128, 64)
+    assert (long.size_for("pen"), long.size_for("relocate"), long.size_for("door")) == (64, 64, 64)
+    assert (long.epochs_per_round_for("relocate"), long.epochs_per_round_for("pen")) == (15, 3)
     assert (long.expert_for("pen"), long.expert_for("hammer")) == ("hand_vil_cp", "hand_dapg")
     assert long.final_episodes == 100 and FINAL_SEED == 100_000
 

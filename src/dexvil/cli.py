@@ -437,7 +437,7 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
                        "the table shows every view run so far in --out)")
     repro.add_argument("--budget", default="cpu", choices=list(BUDGETS),
                        help="smoke: seconds (CI); cpu: about an hour per figure and task on 2 cores (default); "
-                       "cpu-long: the paper's setting at 64² (relocate 128²), hours per task on 2 cores; "
+                       "cpu-long: the paper's setting at 64², hours per task on 2 cores; "
                        "paper: the authors' settings (GPU)")
     repro.add_argument("--out", required=True, help="results folder; a rerun skips finished runs")
     repro.add_argument("--gpus-per-run", type=float, default=0.0,

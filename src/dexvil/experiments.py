@@ -65,6 +65,8 @@ class Budget:
     """Held-out episodes (seeds FINAL_SEED+) for each run's final student; 0: none."""
     task_sizes: tuple[tuple[str, int], ...] = ()
     """(task, frame size) where a task departs from `size`."""
+    task_epochs_per_round: tuple[tuple[str, int], ...] = ()
+    """(task, epochs per round) where a task departs from `epochs_per_round`."""
     experts: tuple[tuple[str, str], ...] = ()
     """(task, expert variant) where a task's teacher is not hand_dapg."""
     rl_seeds: int | None = None
@@ -72,6 +74,9 @@ class Budget:
 
     def size_for(self, task: str) -> int:
         return dict(self.task_sizes).get(task, self.size)
+
+    def epochs_per_round_for(self, task: str) -> int:
+        return dict(self.task_epochs_per_round).get(task, self.epochs_per_round)
 
     def expert_for(self, task: str) -> str:
         return dict(self.experts).get(task, "hand_dapg")
@@ -85,13 +90,13 @@ BUDGETS: dict[str, Budget] = {
     # One figure for one task in well under 2 hours on a 2-core CPU (see docs/results/README.md for wall times).
     "cpu": Budget(size=64, rounds=4, episodes_per_round=20, epochs_per_round=3, eval_episodes=30, rl_timesteps=20_000,
                   rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3, table1_demos=50, table1_epochs=5),
-    # The paper's setting at 64² (relocate at the paper's 128²: its ball is 2-3 px wide at 64²), sized so that a
-    # 2-core CPU reaches the paper's level: 5 rounds of 40 trajectories, 3 epochs per round on the aggregate, 100
-    # final held-out episodes; pen learns from hand_vil's pen.pickle_cp (0.86-0.89 in this simulator, hand_dapg
-    # 0.78). Hours per task on 2 cores (docs/results/README.md has the measured times).
+    # The paper's setting at 64², sized so that a 2-core CPU reaches the paper's level: 5 rounds of 40 trajectories,
+    # 3 epochs per round on the aggregate (relocate 15: it needs 11-13k gradient steps, and at 128² it learned no
+    # faster per step at 4x the cost), 100 final held-out episodes; pen learns from hand_vil's pen.pickle_cp (0.86-0.89
+    # in this simulator, hand_dapg 0.78). Hours per task on 2 cores: docs/results/cpu-long/README.md.
     "cpu-long": Budget(size=64, rounds=5, episodes_per_round=40, epochs_per_round=3, eval_episodes=50,
                        rl_timesteps=20_000, rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3, table1_demos=200,
-                       table1_epochs=10, final_episodes=100, task_sizes=(("relocate", 128),),
+                       table1_epochs=10, final_episodes=100, task_epochs_per_round=(("relocate", 15),),
                        experts=(("pen", "hand_vil_cp"),), rl_seeds=1),
     # The authors' settings: for a GPU machine.
     "paper": Budget(size=128, rounds=10, episodes_per_round=50, epochs_per_round=10, eval_episodes=100,
