@@ -124,7 +124,8 @@ def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[
     touch = spec.name != "no-touch"
     decay = 1.0 if spec.name == "bc" else 0.2  # BC: β = 1 in every round; DAgger: the authors' 1, 0.2, 0.04, ...
     options = DaggerConfig(task=spec.task, rounds=budget.rounds, episodes_per_round=budget.episodes_per_round,
-                           epochs_per_round=budget.epochs_per_round_for(spec.task), schedule=BetaSchedule(beta0=1.0, decay=decay),
+                           epochs_per_round=budget.epochs_per_round_for(spec.task),
+                           schedule=BetaSchedule(beta0=1.0, decay=decay),
                            size=budget.size_for(spec.task), workers=budget.workers, seed=1000 * spec.seed,
                            eval_episodes=budget.eval_episodes, variant=budget.expert_for(spec.task))
     trainer = TrainConfig(batch_size=budget.batch_size, seed=spec.seed)
