@@ -1,6 +1,7 @@
 """`dexvil reproduce` at the smoke budget, end to end for each experiment, and plotting from the JSON alone."""
 
 import json
+import shutil
 
 import pytest
 
@@ -89,12 +90,26 @@ def test_rerun_skips_finished_runs_and_plot_uses_the_json_alone(smoke, capsys):
     (smoke / "fig4" / "fig4_pen.png").unlink()
     for run in smoke.rglob("run"):  # the runs themselves are not needed to draw the figures
         if run.is_dir():
-            import shutil
-
             shutil.rmtree(run)
     capsys.readouterr()
     assert main(["plot", str(smoke)]) == 0
     assert "fig4_pen.png" in capsys.readouterr().out and (smoke / "fig4" / "fig4_pen.png").is_file()
+
+
+def test_fig5_touch_takes_fig4_dagger_result_without_its_run_folder(smoke, tmp_path):
+    """A checkout with fig4's committed results but no run folders does not train fig4's DAgger run again."""
+    out = tmp_path / "out"
+    shutil.copytree(smoke, out, ignore=shutil.ignore_patterns("run"))
+    touch = out / "fig5" / "pen" / "touch" / "seed0"
+    shutil.rmtree(touch)
+    assert main(["reproduce", "fig5", "--tasks", "pen", "--seeds", "1", "--budget", "smoke", "--out", str(out)]) == 0
+    dagger = out / "fig4" / "pen" / "dagger" / "seed0"
+    assert not (dagger / "run").exists(), "not trained again"
+    result, twin = (json.loads((folder / "result.json").read_text()) for folder in (touch, dagger))
+    assert (result["experiment"], result["name"]) == ("fig5", "touch")
+    assert {k: v for k, v in result.items() if k not in ("experiment", "name")} == \
+        {k: v for k, v in twin.items() if k not in ("experiment", "name")}
+    assert (touch / "final_episodes.json").read_bytes() == (dagger / "final_episodes.json").read_bytes()
 
 
 def _summary_rows(path):

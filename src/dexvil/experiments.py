@@ -123,11 +123,16 @@ class RunSpec:
         """Where the run's result.json lives."""
         return Path(root) / self.experiment / self.task / self.name / f"seed{self.seed}"
 
-    def run_folder(self, root: Path) -> Path:
-        """Where the run trains: fig5's touch run is fig4's DAgger run (same algorithm, data and seed), trained once."""
+    def same_as(self) -> RunSpec | None:
+        """The run this one is: fig5's touch run is fig4's DAgger run (same algorithm, data and seed), trained once."""
         if self.experiment == "fig5" and self.name == "touch":
-            return RunSpec("fig4", self.task, "dagger", self.seed).run_folder(root)
-        return self.folder(root) / "run"
+            return RunSpec("fig4", self.task, "dagger", self.seed)
+        return None
+
+    def run_folder(self, root: Path) -> Path:
+        """Where the run trains (its twin's folder, for a run that is `same_as` another)."""
+        twin = self.same_as()
+        return twin.run_folder(root) if twin else self.folder(root) / "run"
 
 
 def plan(experiment: str, tasks: tuple[str, ...], seeds: int, rl_seeds: int | None = None,

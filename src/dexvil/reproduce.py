@@ -13,6 +13,7 @@ so both curves have the same trajectories and gradient steps at each point.
 
 from __future__ import annotations
 
+import shutil
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -79,12 +80,15 @@ def _run(env: None, context: tuple[str, Path, bool], spec: RunSpec) -> Path:
 def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) -> Path:
     """Run `spec` at `budget` (resuming what is there) and write its result.json.
 
-    Its `wall_seconds` is the run's own, as its curve records it (so a run reused or resumed keeps its time).
+    Its `wall_seconds` is the run's own, as its curve records it (so a run reused or resumed keeps its time);
+    a run that is `same_as` a finished one takes that one's result.
     """
-    settings = BUDGETS[budget]
-    curve = _execute(spec, settings, out, progress)
     path = spec.folder(out) / RESULT
     path.parent.mkdir(parents=True, exist_ok=True)
+    if _copy_twin_result(spec, budget, out):
+        return path
+    settings = BUDGETS[budget]
+    curve = _execute(spec, settings, out, progress)
     final = _final_evaluation(spec, settings, out, progress) if settings.final_episodes else None
     if final and curve[-1]["success_rate"] is None:  # Table I's one point, not evaluated during training
         curve[-1] |= {"success_rate": final["success_rate"], "eval_episodes": final["episodes"]}
@@ -96,6 +100,23 @@ def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) 
         result["final"] = final
     write_json(path, result)
     return path
+
+
+def _copy_twin_result(spec: RunSpec, budget: str, out: Path) -> bool:
+    """Give `spec` its twin's finished result at `budget` (fig5 touch: fig4's DAgger), if there is one.
+
+    So a checkout that has the twin's result.json but not its run folder does not train the run again."""
+    twin = spec.same_as()
+    twin_result = twin.folder(out) / RESULT if twin else None
+    if twin_result is None or not twin_result.is_file():
+        return False
+    result = read_json(twin_result, "delete it to rerun that run")
+    if result["budget"] != budget:
+        return False
+    write_json(spec.folder(out) / RESULT, result | asdict(spec))
+    if (twin.folder(out) / FINAL_EPISODES).is_file():
+        shutil.copyfile(twin.folder(out) / FINAL_EPISODES, spec.folder(out) / FINAL_EPISODES)
+    return True
 
 
 def _final_evaluation(spec: RunSpec, budget: Budget, out: Path, progress: bool) -> dict:
