@@ -106,9 +106,7 @@ def test_fig5_touch_takes_fig4_dagger_result_without_its_run_folder(smoke, tmp_p
     dagger = out / "fig4" / "pen" / "dagger" / "seed0"
     assert not (dagger / "run").exists(), "not trained again"
     result, twin = (json.loads((folder / "result.json").read_text()) for folder in (touch, dagger))
-    assert (result["experiment"], result["name"]) == ("fig5", "touch")
-    assert {k: v for k, v in result.items() if k not in ("experiment", "name")} == \
-        {k: v for k, v in twin.items() if k not in ("experiment", "name")}
+    assert result == twin | {"experiment": "fig5", "name": "touch"}
     assert (touch / "final_episodes.json").read_bytes() == (dagger / "final_episodes.json").read_bytes()
 
 

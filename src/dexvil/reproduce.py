@@ -107,15 +107,15 @@ def _copy_twin_result(spec: RunSpec, budget: str, out: Path) -> bool:
 
     So a checkout that has the twin's result.json but not its run folder does not train the run again."""
     twin = spec.same_as()
-    twin_result = twin.folder(out) / RESULT if twin else None
-    if twin_result is None or not twin_result.is_file():
+    source = twin.folder(out) if twin else None
+    if source is None or not (source / RESULT).is_file():
         return False
-    result = read_json(twin_result, "delete it to rerun that run")
+    result = read_json(source / RESULT, "delete it to rerun that run")
     if result["budget"] != budget:
         return False
     write_json(spec.folder(out) / RESULT, result | asdict(spec))
-    if (twin.folder(out) / FINAL_EPISODES).is_file():
-        shutil.copyfile(twin.folder(out) / FINAL_EPISODES, spec.folder(out) / FINAL_EPISODES)
+    if (source / FINAL_EPISODES).is_file():
+        shutil.copyfile(source / FINAL_EPISODES, spec.folder(out) / FINAL_EPISODES)
     return True
 
 
