@@ -77,9 +77,24 @@ def test_rerun_resumes_after_the_last_finished_round(dagger_run, tmp_path):
     more = run_dagger(config=DaggerConfig(**{**vars(TINY), "rounds": 4}), out=out, train=TRAIN, progress=False)
     assert [r.round for r in more] == [0, 1, 2, 3] and more[:3] == history
     assert (out / "dagger.jsonl").read_text().startswith(before)
+    assert read_run_config(out).algo_config["rounds"] == 4, "config.json says how many rounds the run has"
     with h5py.File(out / "data.hdf5") as file:
         assert len(file["data"]) == 8 and file["data/demo_7"].attrs["beta"] == pytest.approx(0.125)
         assert np.array_equal(file["data/demo_3/obs/vil_camera_image"][()], first_frames)
+
+
+def test_a_resumed_run_refuses_other_data_settings_and_keeps_its_rounds(dagger_run, tmp_path, capsys):
+    out = shutil.copytree(dagger_run[0], tmp_path / "run")
+    before = (out / "dagger.jsonl").read_text()
+    argv = ["train", "dagger", "--config", str(out / "config.json"), "--rounds", "4", "--episodes-per-round", "3",
+            "--out", str(out)]
+    assert main(argv) == 2
+    assert (f"{out} holds a DAgger run with episodes_per_round 2, not 3: resume it with its own settings "
+            f"(`--config {out / 'config.json'}`; only --rounds, --eval-episodes, --eval-seed, --workers may change), "
+            "or choose another --out.") in capsys.readouterr().err
+    assert (out / "dagger.jsonl").read_text() == before
+    with h5py.File(out / "data.hdf5") as file:
+        assert len(file["data"]) == 6, "no episode was rolled out"
 
 
 def test_init_dataset_is_round_zero(door_dataset, tmp_path, capsys):
@@ -110,6 +125,8 @@ def test_init_checkpoint_is_round_zeros_student(door_dataset, tmp_path):
     assert [(r.round, r.epochs, r.trajectories) for r in history] == [(0, 1, 3), (1, 2, 4)]
     assert history[0].next_episode == 3 and history[1].next_episode == 4
     assert history[0].success_rate is not None, "round 0 evaluates the adopted student"
+    stored = read_run_config(out)
+    assert (stored.algo, stored.algo_config["init_checkpoint"]) == ("dagger", str(bc_run)), "not the BC run's config"
     assert (bc_run / "checkpoint" / "model.safetensors").is_file(), "the BC run itself is left as it was"
     with pytest.raises(ValueError, match="needs --init-dataset"):
         run_dagger(config=replace(config, init_dataset=None), out=tmp_path / "other", progress=False)

@@ -254,7 +254,8 @@ def _optional_split(dataset: Path, run_config: RunConfig, device: torch.device) 
 
 
 def _checked_run_config(out: Path, run: RunConfig, resume: bool) -> RunConfig:
-    """`run` for a new run folder; for a resumed one, the folder's own config with `run`'s trainer settings."""
+    """`run` for a new run folder; for a resumed one, the folder's own student (model, env) with `run`'s
+    trainer settings and algorithm options (DAgger's rounds grow, and a DAgger run adopts a BC run's folder)."""
     if resume:
         existing = read_run_config(out)
         if existing.dataset_env_args != run.dataset_env_args:
@@ -262,7 +263,7 @@ def _checked_run_config(out: Path, run: RunConfig, resume: bool) -> RunConfig:
                 f"{out} was trained on a dataset with {existing.dataset_env_args}, but this one has "
                 f"{run.dataset_env_args}: resume with the run's own dataset, or train a new run."
             )
-        return replace(existing, train=run.train)
+        return replace(existing, train=run.train, algo=run.algo, algo_config=run.algo_config)
     if (out / "config.json").exists():
         raise CheckpointError(f"{out} already holds a run: pass --resume to continue it, or choose another --out.")
     return run

@@ -106,6 +106,7 @@ def run_dagger(
     else:
         cameras = (config.camera,)
     options = replace(options, camera=config.camera)  # the student sees what its rollouts render
+    _check_resumable(out, config)
     history = read_rounds(out)
     expert = load_expert(config.task, config.variant)
     collection = CollectConfig(task=config.task, episodes=config.episodes_per_round, out=dataset,
@@ -149,6 +150,26 @@ def run_dagger(
             f"checkpoint are in {out}; rerun the same command to resume."
         ) from None
     return history
+
+
+RESUMABLE = ("rounds", "eval_episodes", "eval_seed", "workers")
+"""The DAgger options a resumed run may change: they do not change its finished rounds' data or training."""
+
+
+def _check_resumable(out: Path, config: DaggerConfig) -> None:
+    """A clear error where `out` holds a DAgger run whose data-defining options differ from `config`'s."""
+    if not (out / "config.json").exists() or (stored := read_run_config(out)).algo != "dagger":
+        return  # a new run, or round 0 of one that adopted a BC run
+    wanted = asdict(config)
+    changed = [name for name, value in stored.algo_config.items()
+               if name in wanted and name not in RESUMABLE and wanted[name] != value]
+    if changed:
+        name = changed[0]
+        raise ConfigError(
+            f"{out} holds a DAgger run with {name} {stored.algo_config[name]!r}, not {wanted[name]!r}: resume it "
+            f"with its own settings (`--config {out / 'config.json'}`; only "
+            f"{', '.join('--' + option.replace('_', '-') for option in RESUMABLE)} may change), or choose another --out."
+        )
 
 
 def _roll_out(config: DaggerConfig, collection: CollectConfig, expert, round_index: int, first: int, beta: float,
