@@ -158,8 +158,11 @@ RESUMABLE = ("rounds", "eval_episodes", "eval_seed", "workers")
 
 def _check_resumable(out: Path, config: DaggerConfig) -> None:
     """A clear error where `out` holds a DAgger run whose data-defining options differ from `config`'s."""
-    if not (out / "config.json").exists() or (stored := read_run_config(out)).algo != "dagger":
-        return  # a new run, or round 0 of one that adopted a BC run
+    if not (out / "config.json").exists():
+        return  # a new run
+    stored = read_run_config(out)
+    if stored.algo != "dagger":
+        return  # round 0 of a run that adopted a BC run: its config.json is that run's
     wanted = asdict(config)
     changed = [name for name, value in stored.algo_config.items()
                if name in wanted and name not in RESUMABLE and wanted[name] != value]
