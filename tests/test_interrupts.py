@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import sys
-import threading
 import time
 
 import pytest
@@ -13,22 +11,19 @@ import pytest
 from dexvil.interrupts import interrupts_kept
 
 
-class SlowFinalizer:
-    """Its `__del__` runs for `seconds`, so that a SIGINT sent meanwhile lands inside it."""
-
-    def __init__(self, seconds: float) -> None:
-        self.seconds = seconds
+class InterruptedFinalizer:
+    """Its `__del__` raises SIGINT in this thread, so Ctrl-C lands inside it whatever the machine's load."""
 
     def __del__(self) -> None:
-        end = time.monotonic() + self.seconds
+        signal.raise_signal(signal.SIGINT)  # delivered before it returns; Python's handler runs here
+        end = time.monotonic() + 0.1
         while time.monotonic() < end:
             pass
 
 
 def ctrl_c_in_a_finalizer() -> float:
-    """Send this process SIGINT while a finalizer runs, then sleep; returns the seconds slept."""
-    threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT)).start()
-    finalizer = SlowFinalizer(0.4)
+    """Ctrl-C while a finalizer runs, then sleep; returns the seconds slept."""
+    finalizer = InterruptedFinalizer()
     del finalizer
     start = time.monotonic()
     time.sleep(1.5)
