@@ -21,6 +21,15 @@ class InterruptedFinalizer:
             pass
 
 
+@pytest.fixture(autouse=True)
+def ctrl_c_as_in_a_terminal():
+    """Python's own SIGINT handler, whatever this process inherited (a job started in the background with `&`
+    ignores SIGINT, and then no Ctrl-C ever reaches Python), the inherited one restored afterwards."""
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, inherited)
+
+
 def ctrl_c_in_a_finalizer() -> float:
     """Ctrl-C while a finalizer runs, then sleep; returns the seconds slept."""
     finalizer = InterruptedFinalizer()
