@@ -158,6 +158,7 @@ def _check_table1(out, views):
         result["final"]["success_rate"], result["final"]["episodes"]) == (result["success_rate"], 2)
     metrics = (out / result["run_folder"] / "metrics.jsonl").read_text().splitlines()
     assert len(metrics) == 1 and "success_rate" not in json.loads(metrics[0])
+    assert result["wall_seconds"] == json.loads(metrics[0])["train_seconds"], "the training's own time, resumes too"
 
 
 def test_table1_smoke_on_two_views_and_an_unknown_view(tmp_path, capsys):

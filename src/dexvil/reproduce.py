@@ -14,7 +14,6 @@ so both curves have the same trajectories and gradient steps at each point.
 from __future__ import annotations
 
 import shutil
-import time
 from dataclasses import asdict
 from pathlib import Path
 
@@ -175,7 +174,6 @@ def _visual_rl(spec: RunSpec, budget: Budget, folder: Path, progress: bool) -> l
 def _table1_run(spec: RunSpec, view: str, touch: bool, budget: Budget, root: Path, folder: Path,
                 progress: bool) -> list[dict]:
     dataset = _table1_dataset(spec, budget, root, progress)
-    start = time.perf_counter()
     # Its one point is the final student: a budget's final held-out evaluation (run_and_save's) makes an
     # evaluation at the end of training a repeat.
     eval_episodes = 0 if budget.final_episodes else budget.eval_episodes
@@ -183,7 +181,8 @@ def _table1_run(spec: RunSpec, view: str, touch: bool, budget: Budget, root: Pat
                           eval_episodes=eval_episodes, eval_workers=budget.workers)
     run = compose("bc", BCConfig(dataset=str(dataset)), PolicyOptions(camera=view, touch=touch), trainer)
     result = train_run(run, folder, resume=(folder / "config.json").exists(), progress=progress)
-    return [{"trajectories": budget.table1_demos, "wall_seconds": time.perf_counter() - start, "steps": result.steps,
+    # Its time is the training's own, counted across resumes (as a DAgger run's rounds count theirs).
+    return [{"trajectories": budget.table1_demos, "wall_seconds": result.train_seconds, "steps": result.steps,
              "success_rate": result.success_rate, "eval_episodes": eval_episodes}]
 
 
