@@ -156,9 +156,9 @@ def _check_table1(out, views):
     # its one point is the final held-out evaluation, not repeated at the end of training
     assert (result["curve"][0]["success_rate"], result["curve"][0]["eval_episodes"]) == (
         result["final"]["success_rate"], result["final"]["episodes"]) == (result["success_rate"], 2)
-    metrics = (out / result["run_folder"] / "metrics.jsonl").read_text().splitlines()
-    assert len(metrics) == 1 and "success_rate" not in json.loads(metrics[0])
-    assert result["wall_seconds"] == json.loads(metrics[0])["train_seconds"], "the training's own time, resumes too"
+    metrics = [json.loads(line) for line in (out / result["run_folder"] / "metrics.jsonl").read_text().splitlines()]
+    assert len(metrics) == 1 and "success_rate" not in metrics[0]
+    assert result["wall_seconds"] == metrics[0]["train_seconds"], "the training's own time, resumes too"
 
 
 def test_table1_smoke_on_two_views_and_an_unknown_view(tmp_path, capsys):

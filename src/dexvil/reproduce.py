@@ -181,7 +181,7 @@ def _table1_run(spec: RunSpec, view: str, touch: bool, budget: Budget, root: Pat
                           eval_episodes=eval_episodes, eval_workers=budget.workers)
     run = compose("bc", BCConfig(dataset=str(dataset)), PolicyOptions(camera=view, touch=touch), trainer)
     result = train_run(run, folder, resume=(folder / "config.json").exists(), progress=progress)
-    # Its time is the training's own, counted across resumes (as a DAgger run's rounds count theirs).
+    # Its time is the training's own, which BC counts across resumes (every finished epoch's).
     return [{"trajectories": budget.table1_demos, "wall_seconds": result.train_seconds, "steps": result.steps,
              "success_rate": result.success_rate, "eval_episodes": eval_episodes}]
 
