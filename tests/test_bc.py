@@ -10,7 +10,7 @@ import pytest
 import torch
 from tensorboard_events import tensorboard_images, tensorboard_scalars
 
-from dexvil.algos.bc import PolicyOptions, TrainConfig, TrainingDiverged, train_bc
+from dexvil.algos.bc import PolicyOptions, TrainConfig, TrainingDiverged, scheduled_lr, train_bc
 from dexvil.cli import main
 from dexvil.collect import CollectConfig, collect
 from dexvil.policy import CheckpointError, StudentPolicy, load_model, read_run_config
@@ -212,3 +212,24 @@ def test_ctrl_c_keeps_the_last_epoch_and_says_how_to_resume(door_dataset, tmp_pa
     result = train_bc(dataset=door_dataset, out=run, config=TrainConfig(epochs=3, batch_size=64), resume=True,
                       progress=False)
     assert (result.epochs, result.steps) == (3, 30)
+
+
+def test_cosine_schedule_resumes_where_it_stopped(door_dataset, tmp_path):
+    cosine = TrainConfig(epochs=3, batch_size=64, lr=1e-3, lr_schedule="cosine")
+    assert [scheduled_lr(cosine, epochs) for epochs in (0, 1.5, 3)] == pytest.approx([1e-3, 5e-4, 0.0])
+    whole, resumed, constant = tmp_path / "whole", tmp_path / "resumed", tmp_path / "constant"
+    train_bc(dataset=door_dataset, out=whole, config=cosine, progress=False)
+
+    def interrupt_after_first(metrics: dict) -> None:
+        if metrics["epoch"] == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train_bc(dataset=door_dataset, out=resumed, config=cosine, progress=False, on_epoch=interrupt_after_first)
+    train_bc(dataset=door_dataset, out=resumed, config=cosine, resume=True, progress=False)
+    train_bc(dataset=door_dataset, out=constant, config=replace(cosine, lr_schedule="constant"), progress=False)
+    lrs = {run: [json.loads(line)["lr"] for line in (run / "metrics.jsonl").read_text().splitlines()]
+           for run in (whole, resumed, constant)}
+    last_steps = [scheduled_lr(cosine, epoch + 9 / 10) for epoch in range(3)]  # 10 batches an epoch
+    assert lrs[whole] == lrs[resumed] == pytest.approx(last_steps), "each epoch's last step, resumed or not"
+    assert lrs[whole][-1] < 3e-5 and lrs[constant] == [1e-3] * 3

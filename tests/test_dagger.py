@@ -97,6 +97,14 @@ def test_a_resumed_run_refuses_other_data_settings_and_keeps_its_rounds(dagger_r
         assert len(file["data"]) == 6, "no episode was rolled out"
 
 
+def test_the_cosine_schedule_is_refused_before_any_work(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["train", "dagger", "--task", "door", "--lr-schedule", "cosine", "--out", str(out)]) == 2
+    assert ("--lr-schedule cosine decays over one BC run, and DAgger's rounds extend theirs: train DAgger with the "
+            "constant schedule.") in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_init_dataset_is_round_zero(door_dataset, tmp_path, capsys):
     out = tmp_path / "from_bc"
     assert main(["train", "--algo", "dagger", "--task", "door", "--init-dataset", str(door_dataset), "--out", str(out),

@@ -47,6 +47,7 @@ from dexvil.policy import build_model, has_checkpoint, load_model, load_training
 from dexvil.workers import available_cores
 
 AUGMENTATIONS = ("none", "shift")
+LR_SCHEDULES = ("constant", "cosine")
 PRECISIONS = ("auto", "fp32", "bf16")
 
 
@@ -167,7 +168,10 @@ def fit(
             losses = []
             bar = tqdm(batches, desc=f"epoch {epoch + 1}/{config.epochs}", unit="batch", disable=not show,
                        dynamic_ncols=True, leave=False)
-            for indices in bar:
+            for index, indices in enumerate(bar):
+                lr = scheduled_lr(config, epoch + index / len(batches))
+                for param_group in optimizer.param_groups:
+                    param_group["lr"] = lr
                 batch = train_data.frame_batch(indices)
                 frames = batch["frames"]
                 if config.augment == "shift":
@@ -191,7 +195,7 @@ def fit(
             epoch += 1
             train_seconds = group.mean(train_seconds)  # every rank stops after the same epoch
             last = {"epoch": epoch, "step": step, "samples": step * config.batch_size,
-                    "train_loss": group.mean(float(np.mean(losses))), "train_seconds": train_seconds}
+                    "train_loss": group.mean(float(np.mean(losses))), "train_seconds": train_seconds, "lr": lr}
             final = epoch >= config.epochs or bool(config.max_minutes and train_seconds >= 60 * config.max_minutes)
             if not group.is_main:
                 group.barrier()  # rank 0 validates, evaluates and writes the checkpoint
@@ -227,6 +231,14 @@ def fit(
                        valid_loss=last.get("valid_loss"), success_rate=last.get("success_rate"),
                        success_ci95=last.get("success_ci95"), eval_episodes=last.get("eval_episodes", 0),
                        train_seconds=train_seconds)
+
+
+def scheduled_lr(config: TrainConfig, epochs_done: float) -> float:
+    """The learning rate after `epochs_done` (fractional) epochs: a function of the position alone, so a
+    resumed run continues the schedule with no scheduler state to save."""
+    if config.lr_schedule == "constant":
+        return config.lr
+    return 0.5 * config.lr * (1 + math.cos(math.pi * epochs_done / config.epochs))
 
 
 @torch.no_grad()
@@ -288,6 +300,8 @@ def _describe(metrics: dict, epochs: int) -> str:
 def _check(config: TrainConfig) -> None:
     if config.augment not in AUGMENTATIONS:
         raise ConfigError(f"Unknown augmentation {config.augment!r}: choose one of {', '.join(AUGMENTATIONS)}.")
+    if config.lr_schedule not in LR_SCHEDULES:
+        raise ConfigError(f"Unknown learning-rate schedule {config.lr_schedule!r}: choose one of {', '.join(LR_SCHEDULES)}.")
     if config.precision not in PRECISIONS:
         raise ConfigError(f"Unknown precision {config.precision!r}: choose one of {', '.join(PRECISIONS)}.")
     if config.epochs < 1 or config.batch_size < 1 or not config.lr > 0:

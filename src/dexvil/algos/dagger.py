@@ -84,6 +84,9 @@ def run_dagger(
     on it, is round 0's student (evaluated, not retrained).
     """
     options, train = options or PolicyOptions(), train or TrainConfig()
+    if train.lr_schedule != "constant":
+        raise ConfigError(f"--lr-schedule {train.lr_schedule} decays over one BC run, and DAgger's rounds extend "
+                          "theirs: train DAgger with the constant schedule.")
     init_dataset = Path(config.init_dataset) if config.init_dataset else None
     init_checkpoint = Path(config.init_checkpoint) if config.init_checkpoint else None
     out = Path(out)
