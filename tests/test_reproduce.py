@@ -158,6 +158,8 @@ def _check_table1(out, views):
         result["final"]["success_rate"], result["final"]["episodes"]) == (result["success_rate"], 2)
     metrics = [json.loads(line) for line in (out / result["run_folder"] / "metrics.jsonl").read_text().splitlines()]
     assert len(metrics) == 1 and "success_rate" not in metrics[0]
+    run_config = json.loads((out / result["run_folder"] / "config.json").read_text())
+    assert run_config["train"]["lr_schedule"] == "cosine" and metrics[0]["lr"] < run_config["train"]["lr"]
     assert result["wall_seconds"] == metrics[0]["train_seconds"], "the training's own time, resumes too"
 
 

@@ -59,6 +59,8 @@ class Budget:
     rl_ppo_epochs: int
     table1_demos: int
     table1_epochs: int
+    table1_lr_schedule: str = "constant"
+    """Table I's BC learning-rate schedule (Fig. 4 keeps BC's constant rate, which DAgger's rounds share)."""
     batch_size: int = 128
     workers: int = 2
     final_episodes: int = 0
@@ -85,18 +87,20 @@ class Budget:
 BUDGETS: dict[str, Budget] = {
     # Seconds: every code path once, for CI.
     "smoke": Budget(size=32, rounds=2, episodes_per_round=1, epochs_per_round=1, eval_episodes=1, rl_timesteps=64,
-                    rl_n_steps=32, rl_envs=1, rl_ppo_epochs=1, table1_demos=2, table1_epochs=1, batch_size=64,
-                    workers=1, final_episodes=2),
+                    rl_n_steps=32, rl_envs=1, rl_ppo_epochs=1, table1_demos=2, table1_epochs=1,
+                    table1_lr_schedule="cosine", batch_size=64, workers=1, final_episodes=2),
     # One figure for one task in well under 2 hours on a 2-core CPU (see docs/results/README.md for wall times).
     "cpu": Budget(size=64, rounds=4, episodes_per_round=20, epochs_per_round=3, eval_episodes=30, rl_timesteps=20_000,
                   rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3, table1_demos=50, table1_epochs=5),
     # The paper's setting at 64², sized so that a 2-core CPU reaches the paper's level: 5 rounds of 40 trajectories,
     # 3 epochs per round on the aggregate (relocate 15: it needs 11-13k gradient steps, and at 128² it learned no
     # faster per step at 4x the cost), 100 final held-out episodes; pen learns from hand_vil's pen.pickle_cp (0.86-0.89
-    # in this simulator, hand_dapg 0.78). Hours per task on 2 cores: docs/results/cpu-long/README.md.
+    # in this simulator, hand_dapg 0.78); Table I's BC decays its rate (cosine): at the same 1,410 steps it settled
+    # where the constant rate swings between 0.6 and 0.8. Hours per task on 2 cores: docs/results/cpu-long/README.md.
     "cpu-long": Budget(size=64, rounds=5, episodes_per_round=40, epochs_per_round=3, eval_episodes=50,
                        rl_timesteps=20_000, rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3, table1_demos=200,
-                       table1_epochs=10, final_episodes=100, task_epochs_per_round=(("relocate", 15),),
+                       table1_epochs=10, table1_lr_schedule="cosine", final_episodes=100,
+                       task_epochs_per_round=(("relocate", 15),),
                        experts=(("pen", "hand_vil_cp"),), rl_seeds=1),
     # The authors' settings: for a GPU machine.
     "paper": Budget(size=128, rounds=10, episodes_per_round=50, epochs_per_round=10, eval_episodes=100,

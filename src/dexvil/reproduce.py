@@ -178,7 +178,8 @@ def _table1_run(spec: RunSpec, view: str, touch: bool, budget: Budget, root: Pat
     # evaluation at the end of training a repeat.
     eval_episodes = 0 if budget.final_episodes else budget.eval_episodes
     trainer = TrainConfig(epochs=budget.table1_epochs, batch_size=budget.batch_size, seed=spec.seed,
-                          eval_episodes=eval_episodes, eval_workers=budget.workers)
+                          lr_schedule=budget.table1_lr_schedule, eval_episodes=eval_episodes,
+                          eval_workers=budget.workers)
     run = compose("bc", BCConfig(dataset=str(dataset)), PolicyOptions(camera=view, touch=touch), trainer)
     result = train_run(run, folder, resume=(folder / "config.json").exists(), progress=progress)
     # Its time is the training's own, which BC counts across resumes (every finished epoch's).
