@@ -184,7 +184,7 @@ def _table1_run(spec: RunSpec, view: str, touch: bool, budget: Budget, root: Pat
     result = train_run(run, folder, resume=(folder / "config.json").exists(), progress=progress)
     # Its time is the training's own, which BC counts across resumes (every finished epoch's).
     return [{"trajectories": budget.table1_demos, "wall_seconds": result.train_seconds, "steps": result.steps,
-             "success_rate": result.success_rate, "eval_episodes": eval_episodes}]
+             "success_rate": result.success_rate, "eval_episodes": result.eval_episodes}]
 
 
 def _table1_dataset(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> Path:
