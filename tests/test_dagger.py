@@ -97,12 +97,14 @@ def test_a_resumed_run_refuses_other_data_settings_and_keeps_its_rounds(dagger_r
         assert len(file["data"]) == 6, "no episode was rolled out"
 
 
-def test_the_cosine_schedule_is_refused_before_any_work(tmp_path, capsys):
-    out = tmp_path / "run"
-    assert main(["train", "dagger", "--task", "door", "--lr-schedule", "cosine", "--out", str(out)]) == 2
-    assert ("--lr-schedule cosine decays over one BC run, and DAgger's rounds extend theirs: train DAgger with the "
-            "constant schedule.") in capsys.readouterr().err
-    assert not out.exists()
+def test_the_cosine_schedule_decays_to_zero_within_each_round(tmp_path):
+    config = replace(TINY, rounds=2, epochs_per_round=2)
+    history = run_dagger(config=config, out=tmp_path / "run", train=replace(TRAIN, lr=1e-3, lr_schedule="cosine"),
+                         progress=False)
+    assert [record.epochs for record in history] == [2, 4]
+    lrs = [json.loads(line)["lr"] for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    # each epoch's last step: half-way down, near 0 at the round's end, then up again for the next round
+    assert 4e-4 < lrs[0] < 7e-4 and lrs[1] < 5e-5 and 4e-4 < lrs[2] < 7e-4 and lrs[3] < 5e-5, lrs
 
 
 def test_init_dataset_is_round_zero(door_dataset, tmp_path, capsys):

@@ -60,7 +60,7 @@ class Budget:
     table1_demos: int
     table1_epochs: int
     table1_lr_schedule: str = "constant"
-    """Table I's BC learning-rate schedule (Fig. 4 keeps BC's constant rate, which DAgger's rounds share)."""
+    """Table I's BC learning-rate schedule (Fig. 4's BC and DAgger keep the paper's constant rate)."""
     batch_size: int = 128
     workers: int = 2
     final_episodes: int = 0

@@ -105,8 +105,10 @@ def fit(
     progress: bool = True,
     on_epoch: Callable[[dict], None] | None = None,
     clock: Callable[[], float] = time.perf_counter,
+    schedule_from: int = 0,
 ) -> TrainResult:
-    """Behaviour cloning of `run`'s student on `dataset` (BC, and every DAgger round), written to `out`."""
+    """Behaviour cloning of `run`'s student on `dataset` (BC, and every DAgger round), written to `out`; the
+    learning-rate schedule runs from epoch `schedule_from` (a DAgger round's first) to the last."""
     config = from_fields(TrainConfig, run.train)
     _check(config)
     out = Path(out)
@@ -169,7 +171,7 @@ def fit(
             bar = tqdm(batches, desc=f"epoch {epoch + 1}/{config.epochs}", unit="batch", disable=not show,
                        dynamic_ncols=True, leave=False)
             for index, indices in enumerate(bar):
-                lr = scheduled_lr(config, epoch + index / len(batches))
+                lr = scheduled_lr(config, epoch + index / len(batches), schedule_from)
                 for param_group in optimizer.param_groups:
                     param_group["lr"] = lr
                 batch = train_data.frame_batch(indices)
@@ -233,12 +235,12 @@ def fit(
                        train_seconds=train_seconds)
 
 
-def scheduled_lr(config: TrainConfig, epochs_done: float) -> float:
-    """The learning rate after `epochs_done` (fractional) epochs: a function of the position alone, so a
-    resumed run continues the schedule with no scheduler state to save."""
+def scheduled_lr(config: TrainConfig, epochs_done: float, start: int = 0) -> float:
+    """The learning rate after `epochs_done` (fractional) epochs, of a schedule from epoch `start` to the last:
+    a function of the position alone, so a resumed run continues it with no scheduler state to save."""
     if config.lr_schedule == "constant":
         return config.lr
-    return 0.5 * config.lr * (1 + math.cos(math.pi * epochs_done / config.epochs))
+    return 0.5 * config.lr * (1 + math.cos(math.pi * (epochs_done - start) / (config.epochs - start)))
 
 
 @torch.no_grad()

@@ -84,9 +84,6 @@ def run_dagger(
     on it, is round 0's student (evaluated, not retrained).
     """
     options, train = options or PolicyOptions(), train or TrainConfig()
-    if train.lr_schedule != "constant":
-        raise ConfigError(f"--lr-schedule {train.lr_schedule} decays over one BC run, and DAgger's rounds extend "
-                          "theirs: train DAgger with the constant schedule.")
     init_dataset = Path(config.init_dataset) if config.init_dataset else None
     init_checkpoint = Path(config.init_checkpoint) if config.init_checkpoint else None
     out = Path(out)
@@ -132,7 +129,8 @@ def run_dagger(
                                       eval_episodes=config.eval_episodes, eval_seed=config.eval_seed,
                                       eval_workers=config.workers)
                 run = compose_run_config("dagger", config, options, round_train, read_dataset_env_args(dataset))
-                result = fit(run, dataset, out, resume=(out / "config.json").exists(), progress=progress)
+                result = fit(run, dataset, out, resume=(out / "config.json").exists(), progress=progress,
+                             schedule_from=history[-1].epochs if history else 0)  # a schedule per round
             with open_hdf5(dataset) as file:
                 finished = [demo_index(name) for name in completed_demos(file)] + rejected_episodes(file)
                 trajectories = len(completed_demos(file))
