@@ -110,8 +110,8 @@ class TrainConfig(RunSettings):
     lr: float = 3e-4
     """Adam learning rate"""
     lr_schedule: Literal["constant", "cosine"] = "constant"
-    """constant, as in the paper; cosine: decayed step by step to 0 at the last of --epochs (DAgger: each round
-    from --lr to 0 over its own epochs)"""
+    """constant, as in the paper; cosine: decayed step by step to 0 at the last epoch (DAgger: each round from
+    --lr to 0 over its own epochs)"""
     precision: Literal["auto", "fp32", "bf16"] = "auto"
     """auto: bf16 autocast on CUDA, fp32 on CPU (bf16 is 8× slower on CPUs without AMX/AVX512-BF16)"""
     augment: Literal["none", "shift"] = "none"
