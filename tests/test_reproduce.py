@@ -23,9 +23,12 @@ pytest.importorskip("stable_baselines3")
 
 def test_budgets_per_task():
     long = BUDGETS["cpu-long"]
-    assert (long.size_for("pen"), long.size_for("relocate"), long.size_for("door")) == (64, 64, 64)
-    assert (long.epochs_per_round_for("relocate"), long.epochs_per_round_for("pen")) == (15, 3)
-    assert (long.expert_for("pen"), long.expert_for("hammer")) == ("hand_vil_cp", "hand_dapg")
+    pen, relocate, door = (long.for_task(task) for task in ("pen", "relocate", "door"))
+    assert (pen.size, relocate.size, door.size) == (64, 64, 64)
+    assert (relocate.epochs_per_round, pen.epochs_per_round) == (15, 3)
+    assert (pen.episodes_per_round, relocate.episodes_per_round) == (100, 40)
+    assert (pen.expert, long.for_task("hammer").expert) == ("hand_vil_cp", "hand_dapg")
+    assert (pen.lr_schedule, door.lr_schedule, long.table1_lr_schedule) == ("cosine", "constant", "cosine")
     assert long.final_episodes == 100 and FINAL_SEED == 100_000
 
 
@@ -77,12 +80,20 @@ def test_fig4_and_fig5_smoke_runs_write_results_and_figures(smoke, capsys):
         assert result["final"]["success_rate"] == sum(e["success"] for e in episodes) / 2
         assert (result["size"], result["expert"]) == (32, "hand_dapg")
     assert by_name["fig5", "touch"]["final"] == dagger["final"], "evaluated once, in the shared run folder"
+    # the budget's per-task settings reach the trainer: smoke decays pen's rate within each round
+    for run in ("bc", "dagger"):
+        folder = smoke / "fig4" / "pen" / run / "seed0" / "run"
+        rates = [json.loads(line).get("lr") for line in (folder / "metrics.jsonl").read_text().splitlines()]
+        train = json.loads((folder / "config.json").read_text())["train"]
+        assert train["lr_schedule"] == by_name["fig4", run]["settings"]["lr_schedule"] == "cosine"
+        assert len([r for r in rates if r is not None]) == 2 and all(r < train["lr"] for r in rates if r is not None)
     assert all(p["eval_episodes"] == 1 for r in results for p in r["curve"])
     assert (smoke / "fig4" / "fig4_pen.png").stat().st_size > 10_000
     assert (smoke / "fig5" / "fig5_pen.png").is_file()
 
 
-def test_rerun_skips_finished_runs_and_plot_uses_the_json_alone(smoke, capsys):
+def test_rerun_skips_finished_runs_and_plot_uses_the_json_alone(smoke, tmp_path, capsys):
+    smoke = shutil.copytree(smoke, tmp_path / "copy")  # the other tests read the run folders this one deletes
     result = smoke / "fig4" / "pen" / "bc" / "seed0" / "result.json"
     stamp = result.stat().st_mtime_ns
     assert main(["reproduce", "fig4", "--tasks", "pen", "--seeds", "1", "--budget", "smoke", "--out", str(smoke)]) == 0

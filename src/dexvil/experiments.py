@@ -6,7 +6,7 @@ Runs are executed by `dexvil.reproduce`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from dexvil.errors import ConfigError
@@ -60,48 +60,46 @@ class Budget:
     table1_demos: int
     table1_epochs: int
     table1_lr_schedule: str = "constant"
-    """Table I's BC learning-rate schedule (Fig. 4's BC and DAgger keep the paper's constant rate)."""
+    """Table I's BC learning-rate schedule."""
+    lr_schedule: str = "constant"
+    """Fig. 4 and Fig. 5's BC and DAgger learning-rate schedule (per round: each round decays from the full rate)."""
+    expert: str = "hand_dapg"
+    """The teacher's variant."""
     batch_size: int = 128
     workers: int = 2
     final_episodes: int = 0
     """Held-out episodes (seeds FINAL_SEED+) for each run's final student; 0: none."""
-    task_sizes: tuple[tuple[str, int], ...] = ()
-    """(task, frame size) where a task departs from `size`."""
-    task_epochs_per_round: tuple[tuple[str, int], ...] = ()
-    """(task, epochs per round) where a task departs from `epochs_per_round`."""
-    experts: tuple[tuple[str, str], ...] = ()
-    """(task, expert variant) where a task's teacher is not hand_dapg."""
     rl_seeds: int | None = None
     """Seeds of the visual-RL baseline (default: as many as the other runs)."""
+    per_task: tuple[tuple[str, dict[str, object]], ...] = ()
+    """(task, {field: value}) where a task departs from the fields above."""
 
-    def size_for(self, task: str) -> int:
-        return dict(self.task_sizes).get(task, self.size)
-
-    def epochs_per_round_for(self, task: str) -> int:
-        return dict(self.task_epochs_per_round).get(task, self.epochs_per_round)
-
-    def expert_for(self, task: str) -> str:
-        return dict(self.experts).get(task, "hand_dapg")
+    def for_task(self, task: str) -> Budget:
+        """This budget as `task` runs it."""
+        return replace(self, **dict(self.per_task).get(task, {}))
 
 
 BUDGETS: dict[str, Budget] = {
     # Seconds: every code path once, for CI.
     "smoke": Budget(size=32, rounds=2, episodes_per_round=1, epochs_per_round=1, eval_episodes=1, rl_timesteps=64,
                     rl_n_steps=32, rl_envs=1, rl_ppo_epochs=1, table1_demos=2, table1_epochs=1,
-                    table1_lr_schedule="cosine", batch_size=64, workers=1, final_episodes=2),
+                    table1_lr_schedule="cosine", batch_size=64, workers=1, final_episodes=2,
+                    per_task=(("pen", {"lr_schedule": "cosine"}),)),
     # One figure for one task in well under 2 hours on a 2-core CPU (see docs/results/README.md for wall times).
     "cpu": Budget(size=64, rounds=4, episodes_per_round=20, epochs_per_round=3, eval_episodes=30, rl_timesteps=20_000,
                   rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3, table1_demos=50, table1_epochs=5),
     # The paper's setting at 64², sized so that a 2-core CPU reaches the paper's level: 5 rounds of 40 trajectories,
     # 3 epochs per round on the aggregate (relocate 15: it needs 11-13k gradient steps, and at 128² it learned no
-    # faster per step at 4x the cost), 100 final held-out episodes; pen learns from hand_vil's pen.pickle_cp (0.86-0.89
-    # in this simulator, hand_dapg 0.78); Table I's BC decays its rate (cosine): at the same 1,410 steps it settled
-    # where the constant rate swings between 0.6 and 0.8. Hours per task on 2 cores: docs/results/cpu-long/README.md.
+    # faster per step at 4x the cost), 100 final held-out episodes. Pen learns from hand_vil's pen.pickle_cp (0.86-0.89
+    # in this simulator, hand_dapg 0.78), on 5 rounds of 100 trajectories with a decayed rate (cosine): at 200
+    # trajectories and the constant rate its BC and DAgger ended at 0.60-0.83, wherever the rate's swing left them;
+    # Table I's BC decays its rate too. Hours per task on 2 cores: docs/results/cpu-long/README.md.
     "cpu-long": Budget(size=64, rounds=5, episodes_per_round=40, epochs_per_round=3, eval_episodes=50,
                        rl_timesteps=20_000, rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3, table1_demos=200,
-                       table1_epochs=10, table1_lr_schedule="cosine", final_episodes=100,
-                       task_epochs_per_round=(("relocate", 15),),
-                       experts=(("pen", "hand_vil_cp"),), rl_seeds=1),
+                       table1_epochs=10, table1_lr_schedule="cosine", final_episodes=100, rl_seeds=1,
+                       per_task=(("pen", {"expert": "hand_vil_cp", "episodes_per_round": 100,
+                                          "lr_schedule": "cosine"}),
+                                 ("relocate", {"epochs_per_round": 15}))),
     # The authors' settings: for a GPU machine.
     "paper": Budget(size=128, rounds=10, episodes_per_round=50, epochs_per_round=10, eval_episodes=100,
                     rl_timesteps=1_000_000, rl_n_steps=2048, rl_envs=8, rl_ppo_epochs=10, table1_demos=200,

@@ -87,14 +87,15 @@ def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) 
     if _copy_twin_result(spec, budget, out):
         return path
     settings = BUDGETS[budget]
-    curve = _execute(spec, settings, out, progress)
-    final = _final_evaluation(spec, settings, out, progress) if settings.final_episodes else None
+    task_settings = settings.for_task(spec.task)
+    curve = _execute(spec, task_settings, out, progress)
+    final = _final_evaluation(spec, task_settings, out, progress) if task_settings.final_episodes else None
     if final and curve[-1]["success_rate"] is None:  # Table I's one point, not evaluated during training
         curve[-1] |= {"success_rate": final["success_rate"], "eval_episodes": final["episodes"]}
-    result = {**asdict(spec), "budget": budget, "settings": asdict(settings), "curve": curve,
+    result = {**asdict(spec), "budget": budget, "settings": asdict(task_settings), "curve": curve,
               "success_rate": curve[-1]["success_rate"], "wall_seconds": curve[-1]["wall_seconds"],
-              "run_folder": str(spec.run_folder(out).relative_to(out)), "size": settings.size_for(spec.task),
-              "expert": settings.expert_for(spec.task)}
+              "run_folder": str(spec.run_folder(out).relative_to(out)), "size": task_settings.size,
+              "expert": task_settings.expert}
     if final:
         result["final"] = final
     write_json(path, result)
@@ -134,7 +135,8 @@ def _final_evaluation(spec: RunSpec, budget: Budget, out: Path, progress: bool) 
 
 # ---------------------------------------------------------------- runners
 def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[dict]:
-    """Run `spec`; its curve: one point per evaluation (trajectories, wall_seconds, steps, success_rate)."""
+    """Run `spec` at `budget` (as its task runs it); its curve: one point per evaluation (trajectories,
+    wall_seconds, steps, success_rate)."""
     folder = spec.run_folder(root)
     if spec.experiment == "table1":
         view, touch = spec.name.split("/")
@@ -144,11 +146,11 @@ def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[
     touch = spec.name != "no-touch"
     decay = 1.0 if spec.name == "bc" else 0.2  # BC: β = 1 in every round; DAgger: the authors' 1, 0.2, 0.04, ...
     options = DaggerConfig(task=spec.task, rounds=budget.rounds, episodes_per_round=budget.episodes_per_round,
-                           epochs_per_round=budget.epochs_per_round_for(spec.task),
+                           epochs_per_round=budget.epochs_per_round,
                            schedule=BetaSchedule(beta0=1.0, decay=decay),
-                           size=budget.size_for(spec.task), workers=budget.workers, seed=1000 * spec.seed,
-                           eval_episodes=budget.eval_episodes, variant=budget.expert_for(spec.task))
-    trainer = TrainConfig(batch_size=budget.batch_size, seed=spec.seed)
+                           size=budget.size, workers=budget.workers, seed=1000 * spec.seed,
+                           eval_episodes=budget.eval_episodes, variant=budget.expert)
+    trainer = TrainConfig(batch_size=budget.batch_size, seed=spec.seed, lr_schedule=budget.lr_schedule)
     train_run(compose("dagger", options, PolicyOptions(touch=touch), trainer), folder, progress=progress)
     return [{"trajectories": r.trajectories, "wall_seconds": r.wall_seconds, "steps": r.steps,
              "success_rate": r.success_rate, "eval_episodes": budget.eval_episodes, "beta": r.beta}
@@ -162,7 +164,7 @@ def _visual_rl(spec: RunSpec, budget: Budget, folder: Path, progress: bool) -> l
                        batch_size=min(256, per_iteration), n_epochs=budget.rl_ppo_epochs,
                        eval_every=max(1, iterations // 4), eval_episodes=budget.eval_episodes,
                        eval_workers=budget.workers, seed=spec.seed)
-    run = compose("visual-rl", VisualRLConfig(task=spec.task, size=budget.size_for(spec.task)), PolicyOptions(),
+    run = compose("visual-rl", VisualRLConfig(task=spec.task, size=budget.size), PolicyOptions(),
                   trainer)
     train_run(run, folder, resume=(folder / "config.json").exists(), progress=progress)
     lines = read_metrics(folder / METRICS)
@@ -194,10 +196,9 @@ def _table1_dataset(spec: RunSpec, budget: Budget, root: Path, progress: bool) -
 
     folder = Path(root) / "table1" / "pen"
     collected, views = folder / f"rollouts_seed{spec.seed}.hdf5", folder / f"views_seed{spec.seed}.hdf5"
-    collect(CollectConfig(task="pen", episodes=budget.table1_demos, out=collected, size=budget.size_for("pen"),
-                          workers=budget.workers, seed=1000 * spec.seed, variant=budget.expert_for("pen")),
-            progress=False)
-    rerender(collected, views, TABLE1_CAMERAS, budget.size_for("pen"), workers=budget.workers, progress=progress)
+    collect(CollectConfig(task="pen", episodes=budget.table1_demos, out=collected, size=budget.size,
+                          workers=budget.workers, seed=1000 * spec.seed, variant=budget.expert), progress=False)
+    rerender(collected, views, TABLE1_CAMERAS, budget.size, workers=budget.workers, progress=progress)
     if not (folder / "views.png").is_file():  # drawn from the views' first episode, which never changes
         contact_sheet(views, TABLE1_CAMERAS, folder / "views.png", step=50)
     return views
