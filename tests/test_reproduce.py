@@ -83,10 +83,11 @@ def test_fig4_and_fig5_smoke_runs_write_results_and_figures(smoke, capsys):
     # the budget's per-task settings reach the trainer: smoke decays pen's rate within each round
     for run in ("bc", "dagger"):
         folder = smoke / "fig4" / "pen" / run / "seed0" / "run"
-        rates = [json.loads(line).get("lr") for line in (folder / "metrics.jsonl").read_text().splitlines()]
+        lines = [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines()]
+        rates = [line["lr"] for line in lines if "lr" in line]
         train = json.loads((folder / "config.json").read_text())["train"]
         assert train["lr_schedule"] == by_name["fig4", run]["settings"]["lr_schedule"] == "cosine"
-        assert len([r for r in rates if r is not None]) == 2 and all(r < train["lr"] for r in rates if r is not None)
+        assert len(rates) == 2 and all(rate < train["lr"] for rate in rates)
     assert all(p["eval_episodes"] == 1 for r in results for p in r["curve"])
     assert (smoke / "fig4" / "fig4_pen.png").stat().st_size > 10_000
     assert (smoke / "fig5" / "fig5_pen.png").is_file()

@@ -86,8 +86,7 @@ def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) 
     path.parent.mkdir(parents=True, exist_ok=True)
     if _copy_twin_result(spec, budget, out):
         return path
-    settings = BUDGETS[budget]
-    task_settings = settings.for_task(spec.task)
+    task_settings = BUDGETS[budget].for_task(spec.task)
     curve = _execute(spec, task_settings, out, progress)
     final = _final_evaluation(spec, task_settings, out, progress) if task_settings.final_episodes else None
     if final and curve[-1]["success_rate"] is None:  # Table I's one point, not evaluated during training
