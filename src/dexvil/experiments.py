@@ -93,9 +93,10 @@ BUDGETS: dict[str, Budget] = {
     # faster per step at 4x the cost), 100 final held-out episodes. Pen learns from hand_vil's pen.pickle_cp (0.86-0.89
     # in this simulator, hand_dapg 0.78), on 5 rounds of 100 trajectories with a decayed rate (cosine): at 200
     # trajectories and the constant rate its BC and DAgger ended at 0.60-0.83, wherever the rate's swing left them;
-    # Table I's BC decays its rate too. Hours per task on 2 cores: docs/results/cpu-long/README.md.
+    # Table I's BC decays its rate too, on 500 demonstrations (from 200 its visible views reached 0.74-0.84, and
+    # vil_camera from 0.75 to 0.86 with 500). Hours per task on 2 cores: docs/results/cpu-long/README.md.
     "cpu-long": Budget(size=64, rounds=5, episodes_per_round=40, epochs_per_round=3, eval_episodes=50,
-                       rl_timesteps=20_000, rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3, table1_demos=200,
+                       rl_timesteps=20_000, rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3, table1_demos=500,
                        table1_epochs=10, table1_lr_schedule="cosine", final_episodes=100, rl_seeds=1,
                        per_task=(("pen", {"expert": "hand_vil_cp", "episodes_per_round": 100,
                                           "lr_schedule": "cosine"}),
