@@ -28,7 +28,7 @@ def test_budgets_per_task():
     assert (relocate.epochs_per_round, pen.epochs_per_round) == (15, 3)
     assert (pen.episodes_per_round, relocate.episodes_per_round) == (100, 40)
     assert (pen.expert, long.for_task("hammer").expert) == ("hand_vil_cp", "hand_dapg")
-    assert (pen.lr_schedule, door.lr_schedule, long.table1_lr_schedule) == ("cosine", "constant", "cosine")
+    assert (pen.lr_schedule, door.lr_schedule) == ("cosine", "constant")
     assert long.final_episodes == 100 and FINAL_SEED == 100_000
 
 
@@ -152,7 +152,7 @@ def test_summary_sets_every_paper_number_beside_the_measured_one(smoke):
 
 def _check_table1(out, views):
     """Table I from a smoke run of `views`: a measured cell for each of them, the paper's rows, the contact sheet,
-    and each cell's one point being its final held-out evaluation."""
+    and each cell a DAgger run (pen's budget) whose student learns from that view, with and without touch."""
     table = (out / "table1" / "table1.md").read_text()
     assert "| paper, with touch | " + " | ".join(map(str, PAPER_TABLE1[True])) + " | – | – |" in table
     header = next(line for line in table.splitlines() if line.startswith("| | "))
@@ -163,16 +163,14 @@ def _check_table1(out, views):
         assert [cell.endswith(", n=1)") for cell in cells] == [view in views for view in columns], row
         assert all(cell == "–" for cell, view in zip(cells, columns, strict=True) if view not in views)
     assert (out / "table1" / "pen" / "views.png").stat().st_size > 5_000
-    result = json.loads((out / "table1" / "pen" / views[0] / "no-touch" / "seed0" / "result.json").read_text())
-    assert result["curve"][0]["trajectories"] == 2
-    # its one point is the final held-out evaluation, not repeated at the end of training
-    assert (result["curve"][0]["success_rate"], result["curve"][0]["eval_episodes"]) == (
-        result["final"]["success_rate"], result["final"]["episodes"]) == (result["success_rate"], 2)
-    metrics = [json.loads(line) for line in (out / result["run_folder"] / "metrics.jsonl").read_text().splitlines()]
-    assert len(metrics) == 1 and "success_rate" not in metrics[0]
-    run_config = json.loads((out / result["run_folder"] / "config.json").read_text())
-    assert run_config["train"]["lr_schedule"] == "cosine" and metrics[0]["lr"] < run_config["train"]["lr"]
-    assert result["wall_seconds"] == metrics[0]["train_seconds"], "the training's own time, resumes too"
+    for view in views:
+        for touch in ("touch", "no-touch"):
+            result = json.loads((out / "table1" / "pen" / view / touch / "seed0" / "result.json").read_text())
+            assert [(p["trajectories"], p["beta"]) for p in result["curve"]] == [(1, 1.0), (2, 0.2)], "DAgger's rounds"
+            assert result["success_rate"] == result["curve"][-1]["success_rate"]
+            assert result["final"]["episodes"] == 2 and result["settings"]["lr_schedule"] == "cosine"
+            run_config = json.loads((out / result["run_folder"] / "config.json").read_text())
+            assert (run_config["env"]["camera"], run_config["model"]["use_touch"]) == (view, touch == "touch")
 
 
 def test_table1_smoke_on_two_views_and_an_unknown_view(tmp_path, capsys):
@@ -182,6 +180,16 @@ def test_table1_smoke_on_two_views_and_an_unknown_view(tmp_path, capsys):
     _check_table1(tmp_path, views)
     assert sorted(p.parent.name for p in (tmp_path / "table1" / "pen").glob("*/*/seed0")) == [
         "no-touch", "no-touch", "touch", "touch"]
+    # vil_camera's cells are Fig. 5's runs (fig4's DAgger for touch), trained once: Fig. 5 takes their results
+    cells = {touch: json.loads((tmp_path / "table1" / "pen" / "vil_camera" / touch / "seed0" / "result.json")
+                               .read_text()) for touch in ("touch", "no-touch")}
+    assert (cells["touch"]["run_folder"], cells["no-touch"]["run_folder"]) == (
+        "fig4/pen/dagger/seed0/run", "fig5/pen/no-touch/seed0/run")
+    assert main(["reproduce", "fig5", "--tasks", "pen", "--seeds", "1", "--budget", "smoke",
+                 "--out", str(tmp_path)]) == 0
+    for touch, cell in cells.items():
+        fig5 = json.loads((tmp_path / "fig5" / "pen" / touch / "seed0" / "result.json").read_text())
+        assert fig5["curve"] == cell["curve"] and fig5["final"] == cell["final"], "not trained again"
     capsys.readouterr()
     assert main(["reproduce", "table1", "--budget", "smoke", "--views", "view_9", "--out", str(tmp_path)]) == 2
     assert ("Unknown Table I view 'view_9': choose from " + ", ".join(TABLE1_CAMERAS) + ".") in capsys.readouterr().err

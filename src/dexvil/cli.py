@@ -427,8 +427,8 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
     repro = commands.add_parser("reproduce", help="the paper's Fig. 4, Fig. 5 or Table I as a resumable sweep")
     repro.add_argument("experiment", choices=EXPERIMENTS,
                        help="fig4: visual RL vs BC vs DAgger; fig5: touch vs no touch (DAgger); table1: pen, the six "
-                       "views (+ view_3/view_5 with the table hidden) × touch, BC on one set of rollouts re-rendered "
-                       "per view")
+                       "views (+ view_3/view_5 with the table hidden) × touch, pen's DAgger with its student and rollouts "
+                       "on each view (vil_camera's cells are fig5's runs)")
     repro.add_argument("--tasks", nargs="+", default=["door", "pen"], choices=list(TASKS),
                        help="tasks of fig4/fig5 (default: door pen; table1 is pen)")
     repro.add_argument("--seeds", type=int, default=3, help="seeds per run (default: 3, the paper's)")

@@ -57,12 +57,8 @@ class Budget:
     rl_n_steps: int
     rl_envs: int
     rl_ppo_epochs: int
-    table1_demos: int
-    table1_epochs: int
-    table1_lr_schedule: str = "constant"
-    """Table I's BC learning-rate schedule."""
     lr_schedule: str = "constant"
-    """Fig. 4 and Fig. 5's BC and DAgger learning-rate schedule (per round: each round decays from the full rate)."""
+    """BC and DAgger's learning-rate schedule (per round: each round decays from the full rate)."""
     expert: str = "hand_dapg"
     """The teacher's variant."""
     batch_size: int = 128
@@ -82,29 +78,26 @@ class Budget:
 BUDGETS: dict[str, Budget] = {
     # Seconds: every code path once, for CI.
     "smoke": Budget(size=32, rounds=2, episodes_per_round=1, epochs_per_round=1, eval_episodes=1, rl_timesteps=64,
-                    rl_n_steps=32, rl_envs=1, rl_ppo_epochs=1, table1_demos=2, table1_epochs=1,
-                    table1_lr_schedule="cosine", batch_size=64, workers=1, final_episodes=2,
+                    rl_n_steps=32, rl_envs=1, rl_ppo_epochs=1, batch_size=64, workers=1, final_episodes=2,
                     per_task=(("pen", {"lr_schedule": "cosine"}),)),
     # One figure for one task in well under 2 hours on a 2-core CPU (see docs/results/README.md for wall times).
     "cpu": Budget(size=64, rounds=4, episodes_per_round=20, epochs_per_round=3, eval_episodes=30, rl_timesteps=20_000,
-                  rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3, table1_demos=50, table1_epochs=5),
+                  rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3),
     # The paper's setting at 64², sized so that a 2-core CPU reaches the paper's level: 5 rounds of 40 trajectories,
     # 3 epochs per round on the aggregate (relocate 15: it needs 11-13k gradient steps, and at 128² it learned no
     # faster per step at 4x the cost), 100 final held-out episodes. Pen learns from hand_vil's pen.pickle_cp (0.86-0.89
     # in this simulator, hand_dapg 0.78), on 5 rounds of 100 trajectories with a decayed rate (cosine): at 200
     # trajectories and the constant rate its BC and DAgger ended at 0.60-0.83, wherever the rate's swing left them;
-    # Table I's BC decays its rate too, on 500 demonstrations (from 200 its visible views reached 0.74-0.84, and
-    # vil_camera from 0.75 to 0.86 with 500). Hours per task on 2 cores: docs/results/cpu-long/README.md.
+    # Table I runs pen's DAgger from each view. Hours per task on 2 cores: docs/results/cpu-long/README.md.
     "cpu-long": Budget(size=64, rounds=5, episodes_per_round=40, epochs_per_round=3, eval_episodes=50,
-                       rl_timesteps=20_000, rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3, table1_demos=500,
-                       table1_epochs=10, table1_lr_schedule="cosine", final_episodes=100, rl_seeds=1,
+                       rl_timesteps=20_000, rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3, final_episodes=100,
+                       rl_seeds=1,
                        per_task=(("pen", {"expert": "hand_vil_cp", "episodes_per_round": 100,
                                           "lr_schedule": "cosine"}),
                                  ("relocate", {"epochs_per_round": 15}))),
     # The authors' settings: for a GPU machine.
     "paper": Budget(size=128, rounds=10, episodes_per_round=50, epochs_per_round=10, eval_episodes=100,
-                    rl_timesteps=1_000_000, rl_n_steps=2048, rl_envs=8, rl_ppo_epochs=10, table1_demos=200,
-                    table1_epochs=20, workers=8),
+                    rl_timesteps=1_000_000, rl_n_steps=2048, rl_envs=8, rl_ppo_epochs=10, workers=8),
 }
 
 
@@ -127,9 +120,12 @@ class RunSpec:
         return Path(root) / self.experiment / self.task / self.name / f"seed{self.seed}"
 
     def same_as(self) -> RunSpec | None:
-        """The run this one is: fig5's touch run is fig4's DAgger run (same algorithm, data and seed), trained once."""
+        """The run this one is (same algorithm, camera, data and seed), trained once: fig5's touch run is fig4's
+        DAgger run, and Table I's `vil_camera` cells are fig5's runs."""
         if self.experiment == "fig5" and self.name == "touch":
             return RunSpec("fig4", self.task, "dagger", self.seed)
+        if self.experiment == "table1" and self.name.startswith("vil_camera/"):
+            return RunSpec("fig5", self.task, self.name.split("/")[1], self.seed)
         return None
 
     def run_folder(self, root: Path) -> Path:

@@ -21,7 +21,7 @@ from tqdm.auto import tqdm
 
 from dexvil.algos import compose, train_run
 from dexvil.algos.beta import BetaSchedule
-from dexvil.algos.configs import BCConfig, DaggerConfig, RLConfig, VisualRLConfig
+from dexvil.algos.configs import DaggerConfig, RLConfig, VisualRLConfig
 from dexvil.config import PolicyOptions, TrainConfig
 from dexvil.errors import ConfigError, JobsFailed
 from dexvil.executors import Resources
@@ -54,6 +54,8 @@ def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, 
     if budget not in BUDGETS:
         raise ConfigError(f"Unknown budget {budget!r}: choose one of {', '.join(BUDGETS)}.")
     runs = plan(experiment, tasks, seeds, BUDGETS[budget].rl_seeds, views)
+    if experiment == "table1":
+        _table1_views_sheet(BUDGETS[budget].for_task("pen"), Path(out))
     todo = [spec for spec in runs if not (spec.folder(out) / RESULT).is_file()]
     on_ray = executor == "ray"
     runner = get_executor(executor, workers=max(1, len(todo)) if on_ray else 1,
@@ -89,8 +91,6 @@ def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) 
     task_settings = BUDGETS[budget].for_task(spec.task)
     curve = _execute(spec, task_settings, out, progress)
     final = _final_evaluation(spec, task_settings, out, progress) if task_settings.final_episodes else None
-    if final and curve[-1]["success_rate"] is None:  # Table I's one point, not evaluated during training
-        curve[-1] |= {"success_rate": final["success_rate"], "eval_episodes": final["episodes"]}
     result = {**asdict(spec), "budget": budget, "settings": asdict(task_settings), "curve": curve,
               "success_rate": curve[-1]["success_rate"], "wall_seconds": curve[-1]["wall_seconds"],
               "run_folder": str(spec.run_folder(out).relative_to(out)), "size": task_settings.size,
@@ -137,23 +137,28 @@ def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[
     """Run `spec` at `budget` (as its task runs it); its curve: one point per evaluation (trajectories,
     wall_seconds, steps, success_rate)."""
     folder = spec.run_folder(root)
-    if spec.experiment == "table1":
-        view, touch = spec.name.split("/")
-        return _table1_run(spec, view, touch == "touch", budget, root, folder, progress)
     if spec.name == "visual-rl":
         return _visual_rl(spec, budget, folder, progress)
-    touch = spec.name != "no-touch"
+    camera, touch = _student_view(spec)
     decay = 1.0 if spec.name == "bc" else 0.2  # BC: β = 1 in every round; DAgger: the authors' 1, 0.2, 0.04, ...
     options = DaggerConfig(task=spec.task, rounds=budget.rounds, episodes_per_round=budget.episodes_per_round,
                            epochs_per_round=budget.epochs_per_round,
-                           schedule=BetaSchedule(beta0=1.0, decay=decay),
-                           size=budget.size, workers=budget.workers, seed=1000 * spec.seed,
-                           eval_episodes=budget.eval_episodes, variant=budget.expert)
+                           schedule=BetaSchedule(beta0=1.0, decay=decay), size=budget.size, camera=camera,
+                           workers=budget.workers, seed=1000 * spec.seed, eval_episodes=budget.eval_episodes,
+                           variant=budget.expert)
     trainer = TrainConfig(batch_size=budget.batch_size, seed=spec.seed, lr_schedule=budget.lr_schedule)
     train_run(compose("dagger", options, PolicyOptions(touch=touch), trainer), folder, progress=progress)
     return [{"trajectories": r.trajectories, "wall_seconds": r.wall_seconds, "steps": r.steps,
              "success_rate": r.success_rate, "eval_episodes": budget.eval_episodes, "beta": r.beta}
             for r in read_rounds(folder)]
+
+
+def _student_view(spec: RunSpec) -> tuple[str, bool]:
+    """The camera an imitation run's student learns from and whether it feels touch (table1: `<view>/<touch>`)."""
+    if spec.experiment == "table1":
+        view, touch = spec.name.split("/")
+        return view, touch == "touch"
+    return "vil_camera", spec.name != "no-touch"
 
 
 def _visual_rl(spec: RunSpec, budget: Budget, folder: Path, progress: bool) -> list[dict]:
@@ -172,32 +177,15 @@ def _visual_rl(spec: RunSpec, budget: Budget, folder: Path, progress: bool) -> l
             for m in lines if m.get("success_rate") is not None]
 
 
-def _table1_run(spec: RunSpec, view: str, touch: bool, budget: Budget, root: Path, folder: Path,
-                progress: bool) -> list[dict]:
-    dataset = _table1_dataset(spec, budget, root, progress)
-    # Its one point is the final student: a budget's final held-out evaluation (run_and_save's) makes an
-    # evaluation at the end of training a repeat.
-    eval_episodes = 0 if budget.final_episodes else budget.eval_episodes
-    trainer = TrainConfig(epochs=budget.table1_epochs, batch_size=budget.batch_size, seed=spec.seed,
-                          lr_schedule=budget.table1_lr_schedule, eval_episodes=eval_episodes,
-                          eval_workers=budget.workers)
-    run = compose("bc", BCConfig(dataset=str(dataset)), PolicyOptions(camera=view, touch=touch), trainer)
-    result = train_run(run, folder, resume=(folder / "config.json").exists(), progress=progress)
-    # Its time is the training's own, which BC counts across resumes (every finished epoch's).
-    return [{"trajectories": budget.table1_demos, "wall_seconds": result.train_seconds, "steps": result.steps,
-             "success_rate": result.success_rate, "eval_episodes": result.eval_episodes}]
-
-
-def _table1_dataset(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> Path:
-    """Pen expert rollouts collected once per seed, then re-rendered from every Table I view (both steps resume)."""
+def _table1_views_sheet(budget: Budget, root: Path) -> Path:
+    """`OUT/table1/pen/views.png`: one expert episode's frame from every Table I camera, side by side."""
     from dexvil.collect import CollectConfig, collect
-    from dexvil.rerender import rerender
 
     folder = Path(root) / "table1" / "pen"
-    collected, views = folder / f"rollouts_seed{spec.seed}.hdf5", folder / f"views_seed{spec.seed}.hdf5"
-    collect(CollectConfig(task="pen", episodes=budget.table1_demos, out=collected, size=budget.size,
-                          workers=budget.workers, seed=1000 * spec.seed, variant=budget.expert), progress=False)
-    rerender(collected, views, TABLE1_CAMERAS, budget.size, workers=budget.workers, progress=progress)
-    if not (folder / "views.png").is_file():  # drawn from the views' first episode, which never changes
-        contact_sheet(views, TABLE1_CAMERAS, folder / "views.png", step=50)
-    return views
+    sheet = folder / "views.png"
+    if not sheet.is_file():  # drawn from one episode of seed 0, which never changes
+        episode = folder / "views_episode.hdf5"
+        collect(CollectConfig(task="pen", episodes=1, out=episode, cameras=TABLE1_CAMERAS, size=budget.size,
+                              variant=budget.expert), progress=False)
+        contact_sheet(episode, TABLE1_CAMERAS, sheet, step=50)
+    return sheet
