@@ -29,4 +29,4 @@ sweep fig4 --tasks pen --seeds 3
 sweep fig4 --tasks door hammer --seeds 3
 sweep fig4 --tasks relocate --seeds 3
 sweep fig5 --tasks pen relocate --seeds 3  # its touch runs are fig4's DAgger runs: run it in the same OUT
-sweep table1 --seeds 1
+sweep table1 --seeds 1  # its vil_camera cells are fig5's runs
