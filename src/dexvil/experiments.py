@@ -119,13 +119,21 @@ class RunSpec:
         """Where the run's result.json lives."""
         return Path(root) / self.experiment / self.task / self.name / f"seed{self.seed}"
 
+    def student_view(self) -> tuple[str, bool]:
+        """The camera an imitation run's student learns from and whether it feels touch (table1: `<view>/<touch>`)."""
+        if self.experiment == "table1":
+            view, touch = self.name.split("/")
+            return view, touch == "touch"
+        return "vil_camera", self.name != "no-touch"
+
     def same_as(self) -> RunSpec | None:
         """The run this one is (same algorithm, camera, data and seed), trained once: fig5's touch run is fig4's
         DAgger run, and Table I's `vil_camera` cells are fig5's runs."""
         if self.experiment == "fig5" and self.name == "touch":
             return RunSpec("fig4", self.task, "dagger", self.seed)
-        if self.experiment == "table1" and self.name.startswith("vil_camera/"):
-            return RunSpec("fig5", self.task, self.name.split("/")[1], self.seed)
+        camera, touch = self.student_view()
+        if self.experiment == "table1" and camera == "vil_camera":
+            return RunSpec("fig5", self.task, "touch" if touch else "no-touch", self.seed)
         return None
 
     def run_folder(self, root: Path) -> Path:

@@ -139,7 +139,7 @@ def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[
     folder = spec.run_folder(root)
     if spec.name == "visual-rl":
         return _visual_rl(spec, budget, folder, progress)
-    camera, touch = _student_view(spec)
+    camera, touch = spec.student_view()
     decay = 1.0 if spec.name == "bc" else 0.2  # BC: β = 1 in every round; DAgger: the authors' 1, 0.2, 0.04, ...
     options = DaggerConfig(task=spec.task, rounds=budget.rounds, episodes_per_round=budget.episodes_per_round,
                            epochs_per_round=budget.epochs_per_round,
@@ -151,14 +151,6 @@ def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[
     return [{"trajectories": r.trajectories, "wall_seconds": r.wall_seconds, "steps": r.steps,
              "success_rate": r.success_rate, "eval_episodes": budget.eval_episodes, "beta": r.beta}
             for r in read_rounds(folder)]
-
-
-def _student_view(spec: RunSpec) -> tuple[str, bool]:
-    """The camera an imitation run's student learns from and whether it feels touch (table1: `<view>/<touch>`)."""
-    if spec.experiment == "table1":
-        view, touch = spec.name.split("/")
-        return view, touch == "touch"
-    return "vil_camera", spec.name != "no-touch"
 
 
 def _visual_rl(spec: RunSpec, budget: Budget, folder: Path, progress: bool) -> list[dict]:
