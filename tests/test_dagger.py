@@ -97,6 +97,23 @@ def test_a_resumed_run_refuses_other_data_settings_and_keeps_its_rounds(dagger_r
         assert len(file["data"]) == 6, "no episode was rolled out"
 
 
+def test_config_continues_a_run_whose_collection_and_training_seeds_differ(tmp_path):
+    # reproduce's runs: collection seed 1000·k, training seed k. `--config` gives each part its own stored seed
+    # (one --seed flag sets both), so the run continues instead of being refused as another run.
+    out = tmp_path / "run"
+    run_dagger(config=replace(TINY, rounds=1, seed=1000), out=out, train=replace(TRAIN, seed=1, tensorboard=False),
+               progress=False)
+    assert main(["train", "dagger", "--config", str(out), "--rounds", "2", "--out", str(out)]) == 0
+    stored = read_run_config(out)
+    assert (stored.algo_config["seed"], stored.train["seed"], stored.algo_config["rounds"]) == (1000, 1, 2)
+    with h5py.File(out / "data.hdf5") as file:
+        assert [file[f"data/demo_{i}"].attrs["seed"] for i in range(4)] == [1000, 1001, 1002, 1003]
+    assert main(["train", "dagger", "--config", str(out), "--seed", "5", "--out", str(tmp_path / "other"),
+                 "--rounds", "1"]) == 0
+    other = read_run_config(tmp_path / "other")
+    assert (other.algo_config["seed"], other.train["seed"]) == (5, 5), "a flag given sets every part"
+
+
 def test_the_cosine_schedule_decays_to_zero_within_each_round(tmp_path):
     config = replace(TINY, rounds=2, epochs_per_round=2)
     history = run_dagger(config=config, out=tmp_path / "run", train=replace(TRAIN, lr=1e-3, lr_schedule="cosine"),

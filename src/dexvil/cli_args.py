@@ -17,8 +17,8 @@ import itertools
 import textwrap
 import types
 import typing
-from collections.abc import Mapping
-from dataclasses import MISSING, Field, fields, is_dataclass
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import MISSING, Field, dataclass, fields, is_dataclass
 from typing import Any
 
 from dexvil.config import stored_fields
@@ -128,39 +128,56 @@ def build(cls: type, namespace: argparse.Namespace, *, overrides: Mapping[str, A
         if not hasattr(namespace, name) or _is_mapping(hint):
             continue  # left to the dataclass's default (a field this command does not show)
         value = getattr(namespace, name)
+        if isinstance(value, PartValues):
+            value = value.values[cls]
         if value is None and field.default is MISSING and field.default_factory is MISSING:
             raise argparse.ArgumentTypeError(f"--{name.replace('_', '-')} is required (or give --config)")
         values[field.name] = field.metadata["choices"][value] if "choices" in field.metadata else value
     return cls(**values)
 
 
-def flag_values(instance: Any) -> dict[str, Any]:
-    """The namespace values that would build `instance` (for `--config`: a run's stored settings as defaults)."""
-    return _flag_values(type(instance), {field.name: getattr(instance, field.name) for field in fields(instance)})
+@dataclass(frozen=True)
+class PartValues:
+    """The `--config` default of a flag that several parts share (`--seed`) where the stored run gave them
+    different values (reproduce's DAgger runs: collection seed 1000·k, training seed k): each part's own.
+    A flag given on the command line replaces it, and so sets every part."""
+
+    values: Mapping[type, Any]
 
 
-def stored_flag_values(cls: type, stored: Mapping[str, Any]) -> dict[str, Any]:
-    """The namespace values of the fields of `cls` that `stored` (a dict as `asdict` wrote it) holds.
-
-    Fields it lacks keep their flag's default, so a run stored by an older dexvil that did not record a
-    required field (a BC run's dataset) still gives its other settings; `build` asks for the rest.
+def flag_values(*parts: tuple[type, Mapping[str, Any]]) -> dict[str, Any]:
+    """The namespace values that would build each part: a dataclass and its values as `asdict` wrote them (for
+    `--config`: a run's stored settings as defaults). A flag that two parts hold with different values gets their
+    `PartValues`. Fields a part lacks keep their flag's default, so a run stored by an older dexvil that did not
+    record a required field (a BC run's dataset) still gives its other settings; `build` asks for the rest.
     """
-    return _flag_values(cls, stored_fields(cls, stored))
+    return _merged(entry for cls, stored in parts for entry in _owned_values(cls, stored_fields(cls, stored)))
 
 
-def _flag_values(cls: type, present: Mapping[str, Any]) -> dict[str, Any]:
+def _owned_values(cls: type, present: Mapping[str, Any]) -> Iterator[tuple[type, str, Any]]:
+    """(the dataclass holding the field, its flag's dest, the flag's value) of each field of `cls` in `present`."""
     hints = typing.get_type_hints(cls)
-    values: dict[str, Any] = {}
     for field in fields(cls):
         if field.name not in present:
             continue
         value, hint = present[field.name], hints[field.name]
         if is_dataclass(hint):
-            values |= flag_values(value)
+            yield from _owned_values(hint, {f.name: getattr(value, f.name) for f in fields(value)})
         elif "choices" in field.metadata:
-            values[dest(field)] = {v: label for label, v in field.metadata["choices"].items()}[value]
+            yield cls, dest(field), {v: label for label, v in field.metadata["choices"].items()}[value]
         elif not _is_mapping(hint):
-            values[dest(field)] = value
+            yield cls, dest(field), value
+
+
+def _merged(entries: Iterable[tuple[type, str, Any]]) -> dict[str, Any]:
+    """One value per flag: the parts' value where they agree, else their `PartValues`."""
+    by_flag: dict[str, dict[type, Any]] = {}
+    for owner, name, value in entries:
+        by_flag.setdefault(name, {})[owner] = value
+    values: dict[str, Any] = {}
+    for name, owned in by_flag.items():
+        distinct = list(owned.values())
+        values[name] = distinct[0] if all(value == distinct[0] for value in distinct) else PartValues(owned)
     return values
 
 

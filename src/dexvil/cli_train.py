@@ -55,15 +55,18 @@ def _stored_run(path: Path):
 
 def config_defaults(path: Path, algorithm: str) -> dict:
     """The flag values of a stored run (RUN or RUN/config.json): its algorithm's, student's and trainer's."""
-    from dexvil.algos import ALGORITHMS, trainer_options
-    from dexvil.cli_args import flag_values, stored_flag_values
+    from dataclasses import asdict
+
+    from dexvil.algos import ALGORITHMS
+    from dexvil.cli_args import flag_values
+    from dexvil.config import PolicyOptions
 
     run = _stored_run(path)
     if run.algo != algorithm:
         raise ConfigError(f"{path} is a {run.algo} run, not {algorithm}: run `dexvil train {run.algo} --config {path}`.")
-    algorithm_values = stored_flag_values(ALGORITHMS.get(run.algo).config, run.algo_config)
-    return {**algorithm_values, **flag_values(run.options()), **dict(run.model.encoder_options),
-            **flag_values(trainer_options(run))}
+    registered = ALGORITHMS.get(run.algo)
+    parts = (registered.config, run.algo_config), (PolicyOptions, asdict(run.options())), (registered.trainer, run.train)
+    return {**flag_values(*parts), **dict(run.model.encoder_options)}
 
 
 def train_command(args: argparse.Namespace) -> int:
