@@ -176,8 +176,8 @@ def _merged(entries: Iterable[tuple[type, str, Any]]) -> dict[str, Any]:
         by_flag.setdefault(name, {})[owner] = value
     values: dict[str, Any] = {}
     for name, owned in by_flag.items():
-        distinct = list(owned.values())
-        values[name] = distinct[0] if all(value == distinct[0] for value in distinct) else PartValues(owned)
+        first, *others = owned.values()
+        values[name] = first if all(value == first for value in others) else PartValues(owned)
     return values
 
 
