@@ -1,23 +1,25 @@
 #!/usr/bin/env bash
-# The paper's Fig. 4, Fig. 5 and Table I at the cpu-long budget, resumable across machines and sessions.
+# The paper's Fig. 4, Fig. 5 and Table I at the cpu-long budget, resumable across machines and sessions; every
+# final student scored once on the test seeds of docs/protocol.md.
 #
 #   scripts/cpu_long.sh [OUT]        # default OUT: results-cpu-long (git-ignored)
 #
 # OUT holds the runs (datasets, checkpoints: large). After each sweep, every finished run's result.json and
-# final_episodes.json, the figures, Table I and summary.md (every paper number beside dexvil's) are copied into
-# docs/results/cpu-long/ (small, committed); at the start they are copied back into OUT, so a fresh checkout
+# per-episode files, the experts' test episodes, the figures, Table I and summary.md (every paper number beside
+# dexvil's) are copied into docs/results/final/ (small, committed; docs/results/cpu-long/ keeps the first sweep,
+# scored on validation seeds); at the start they are copied back into OUT, so a fresh checkout
 # skips the runs that have finished. A run that was interrupted resumes from its own folder in OUT (by round,
 # epoch or PPO iteration) when OUT is kept.
 # Run it from a worktree at a fixed commit: workers import the package from the source tree as it is.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-results-cpu-long}
-DOCS=docs/results/cpu-long
+DOCS=${DOCS:-docs/results/final}
 DEXVIL=${DEXVIL:-dexvil}
 
 copy_results() {  # copy_results FROM TO: result files, figures and tables, keeping the folder layout
-    (cd "$1" && find . \( -name result.json -o -name final_episodes.json -o -name '*.png' -o -name table1.md \
-        -o -name summary.md \) -not -path '*/run/*' -print0) | while IFS= read -r -d '' file; do
+    (cd "$1" && find . \( -name result.json -o -name '*_episodes.json' -o -path './experts/*.json' -o -name '*.png' \
+        -o -name table1.md -o -name summary.md \) -not -path '*/run/*' -print0) | while IFS= read -r -d '' file; do
         mkdir -p "$2/$(dirname "$file")" && cp "$1/$file" "$2/$file"
     done
 }

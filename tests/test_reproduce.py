@@ -9,7 +9,6 @@ from dexvil.cli import main
 from dexvil.evaluate import seed_bootstrap_interval
 from dexvil.experiments import (
     BUDGETS,
-    FINAL_SEED,
     PAPER_FIGURES,
     PAPER_TABLE1,
     TABLE1_CAMERAS,
@@ -17,6 +16,7 @@ from dexvil.experiments import (
     read_results,
 )
 from dexvil.plots import plot_reproduction
+from dexvil.protocol import TEST, VALIDATION_FINAL_SEED
 
 pytest.importorskip("stable_baselines3")
 
@@ -26,10 +26,11 @@ def test_budgets_per_task():
     pen, relocate, door = (long.for_task(task) for task in ("pen", "relocate", "door"))
     assert (pen.size, relocate.size, door.size) == (64, 64, 64)
     assert (relocate.epochs_per_round, pen.epochs_per_round) == (15, 3)
+    assert (relocate.rounds, pen.rounds, door.rounds) == (9, 5, 5)
     assert (pen.episodes_per_round, relocate.episodes_per_round) == (100, 40)
     assert (pen.expert, long.for_task("hammer").expert) == ("hand_vil_cp", "hand_dapg")
     assert (pen.lr_schedule, door.lr_schedule) == ("cosine", "constant")
-    assert long.final_episodes == 100 and FINAL_SEED == 100_000
+    assert (long.test_episodes, long.validation_final_episodes, long.rl_wall_matched) == (500, 100, True)
 
 
 def test_plans():
@@ -72,14 +73,24 @@ def test_fig4_and_fig5_smoke_runs_write_results_and_figures(smoke, capsys):
     assert by_name["fig5", "touch"]["wall_seconds"] == dagger["wall_seconds"] > 0
     assert by_name["fig5", "touch"]["run_folder"] == "fig4/pen/dagger/seed0/run"
     assert not (smoke / "fig5" / "pen" / "touch" / "seed0" / "run").exists()
-    # every run's final student on held-out seeds from 100000, its episodes beside result.json
+    # every run's final student on the test seeds, beside the expert on the same episodes, and on validation seeds
+    expert = json.loads((smoke / "experts" / "pen" / "hand_dapg" / f"seed{TEST.first}_n2.json").read_text())
     for (experiment, name), result in by_name.items():
-        episodes = json.loads((smoke / experiment / "pen" / name / "seed0" / "final_episodes.json").read_text())
-        assert [e["seed"] for e in episodes] == [100000, 100001] and all(e["steps"] == 100 for e in episodes)
-        assert result["final"]["episodes"] == 2 and result["final"]["seeds"] == [100000, 100001]
-        assert result["final"]["success_rate"] == sum(e["success"] for e in episodes) / 2
+        folder = smoke / experiment / "pen" / name / "seed0"
+        episodes = json.loads((folder / "test_episodes.json").read_text())
+        assert [e["seed"] for e in episodes] == [TEST.first, TEST.first + 1] and all(e["steps"] == 100 for e in episodes)
+        assert [e["expert_success"] for e in episodes] == [e["success"] for e in expert]
+        assert result["test"]["episodes"] == 2 and result["test"]["seeds"] == [TEST.first, TEST.first + 1]
+        assert result["test"]["success_rate"] == sum(e["success"] for e in episodes) / 2
+        assert result["test"]["expert_success_rate"] == sum(e["success"] for e in expert) / 2
+        validation = json.loads((folder / "validation_episodes.json").read_text())
+        assert [e["seed"] for e in validation] == [VALIDATION_FINAL_SEED] == result["validation_final"]["seeds"][:1]
         assert (result["size"], result["expert"]) == (32, "hand_dapg")
-    assert by_name["fig5", "touch"]["final"] == dagger["final"], "evaluated once, in the shared run folder"
+        provenance = result["provenance"]
+        assert provenance["seed_ranges"]["test"]["first"] == TEST.first and len(provenance["commit"]) == 40
+        trained_by = "fig4" if (experiment, name) == ("fig5", "touch") else experiment  # the run it shares
+        assert provenance["command"] == f"dexvil reproduce {trained_by} --tasks pen --seeds 1 --budget smoke --out OUT"
+    assert by_name["fig5", "touch"]["test"] == dagger["test"], "evaluated once, in the shared run folder"
     # the budget's per-task settings reach the trainer: smoke decays pen's rate within each round
     for run in ("bc", "dagger"):
         folder = smoke / "fig4" / "pen" / run / "seed0" / "run"
@@ -119,7 +130,7 @@ def test_fig5_touch_takes_fig4_dagger_result_without_its_run_folder(smoke, tmp_p
     assert not (dagger / "run").exists(), "not trained again"
     result, twin = (json.loads((folder / "result.json").read_text()) for folder in (touch, dagger))
     assert result == twin | {"experiment": "fig5", "name": "touch"}
-    assert (touch / "final_episodes.json").read_bytes() == (dagger / "final_episodes.json").read_bytes()
+    assert (touch / "test_episodes.json").read_bytes() == (dagger / "test_episodes.json").read_bytes()
 
 
 def _summary_rows(path):
@@ -142,7 +153,7 @@ def test_summary_sets_every_paper_number_beside_the_measured_one(smoke):
     assert [rows["table1", "pen", f"{view}, touch"][0] for view in TABLE1_CAMERAS] == [
         f"{p / 100:.2f}" for p in PAPER_TABLE1[True]] + ["–", "–"]
     bc = json.loads((smoke / "fig4" / "pen" / "bc" / "seed0" / "result.json").read_text())
-    rate = bc["final"]["success_rate"]
+    rate = bc["test"]["success_rate"]
     low, high = seed_bootstrap_interval([rate], [2])
     assert rows["fig4", "pen", "bc"] == ["0.70", f"**{rate:.2f}** ({low:.2f}-{high:.2f})", f"{rate:.2f} (2 episodes)",
                                          "1", "hand_dapg", "32²", f"2, {bc['curve'][-1]['steps']}",
@@ -168,7 +179,7 @@ def _check_table1(out, views):
             result = json.loads((out / "table1" / "pen" / view / touch / "seed0" / "result.json").read_text())
             assert [(p["trajectories"], p["beta"]) for p in result["curve"]] == [(1, 1.0), (2, 0.2)], "DAgger's rounds"
             assert result["success_rate"] == result["curve"][-1]["success_rate"]
-            assert result["final"]["episodes"] == 2 and result["settings"]["lr_schedule"] == "cosine"
+            assert result["test"]["episodes"] == 2 and result["settings"]["lr_schedule"] == "cosine"
             run_config = json.loads((out / result["run_folder"] / "config.json").read_text())
             assert (run_config["env"]["camera"], run_config["model"]["use_touch"]) == (view, touch == "touch")
 
@@ -189,7 +200,7 @@ def test_table1_smoke_on_two_views_and_an_unknown_view(tmp_path, capsys):
                  "--out", str(tmp_path)]) == 0
     for touch, cell in cells.items():
         fig5 = json.loads((tmp_path / "fig5" / "pen" / touch / "seed0" / "result.json").read_text())
-        assert fig5["curve"] == cell["curve"] and fig5["final"] == cell["final"], "not trained again"
+        assert fig5["curve"] == cell["curve"] and fig5["test"] == cell["test"], "not trained again"
     capsys.readouterr()
     assert main(["reproduce", "table1", "--budget", "smoke", "--views", "view_9", "--out", str(tmp_path)]) == 2
     assert ("Unknown Table I view 'view_9': choose from " + ", ".join(TABLE1_CAMERAS) + ".") in capsys.readouterr().err

@@ -106,17 +106,10 @@ def _experts_import(args: argparse.Namespace) -> int:
 
 
 def _experts_eval(args: argparse.Namespace) -> int:
-    from dexvil.evaluate import summarize
-    from dexvil.experts import load_expert
-    from dexvil.rollout import EnvConfig, run_episodes
+    from dexvil.evaluate import evaluate_expert
 
-    expert = load_expert(args.task, args.variant, source=args.source)
-    config = EnvConfig(task=args.task, camera=None, horizon=args.horizon)
-    seeds = range(args.seed, args.seed + args.episodes)
-    results = run_episodes(
-        config, expert, seeds, workers=args.workers, progress=not args.json, description=f"{args.task} expert"
-    )
-    summary = summarize(results)
+    summary, results = evaluate_expert(args.task, args.variant, args.episodes, seed=args.seed, workers=args.workers,
+                                       progress=not args.json, horizon=args.horizon, source=args.source)
     report = {
         "task": args.task,
         "variant": args.variant,

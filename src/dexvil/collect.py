@@ -17,6 +17,7 @@ from dexvil.data.hdf5 import DemoWriter
 from dexvil.env import check_camera
 from dexvil.errors import ConfigError
 from dexvil.experts import DEFAULT_VARIANT, load_expert
+from dexvil.protocol import TRAIN
 from dexvil.recording import RecordSpec, record_episode
 from dexvil.rollout import EnvConfig
 from dexvil.tasks import get_task
@@ -131,3 +132,4 @@ def _check(config: CollectConfig) -> None:
         check_camera(spec, camera)
     if config.action_noise < 0:
         raise ConfigError(f"Action noise is a standard deviation (>= 0), got {config.action_noise}.")
+    TRAIN.check(config.seed, config.episodes, "The collection")

@@ -156,6 +156,17 @@ def evaluate(
     return summary, results
 
 
+def evaluate_expert(task: str, variant: str, episodes: int, *, seed: int, workers: int = 1, progress: bool = True,
+                    horizon: int | None = None, source: str | None = None) -> tuple[EvalSummary, list[EpisodeResult]]:
+    """A compact-state expert on seeds seed … seed+episodes-1 (no rendering: it reads the state)."""
+    from dexvil.experts import load_expert
+
+    expert = load_expert(task, variant, source=source)
+    results = run_episodes(EnvConfig(task=task, camera=None, horizon=horizon), expert, range(seed, seed + episodes),
+                           workers=workers, progress=progress, description=f"{task} expert")
+    return summarize(results), results
+
+
 def evaluate_run(run: Path, episodes: int, *, seed: int = 10000, workers: int = 1, progress: bool = True,
                  reuse: bool = False) -> dict:
     """A trained run's student on held-out seeds seed … seed+episodes-1.

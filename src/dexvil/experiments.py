@@ -37,10 +37,14 @@ PAPER_FIGURES = {
 """The paper's Fig. 4 and Fig. 5 at their last point, (experiment, task, run name) -> success as the paper states it
 (its text for pen and relocate; door and hammer read off its curves; visual RL is far below imitation everywhere)."""
 RESULT = "result.json"
+TEST_EPISODES_FILE = "test_episodes.json"
+"""Beside a result.json: the final student's per-episode results on the test seeds (`dexvil.protocol.TEST`),
+each with the expert's success on the same episode."""
+VALIDATION_EPISODES_FILE = "validation_episodes.json"
+"""Beside a result.json: the final student's per-episode results on the validation seeds from
+`dexvil.protocol.VALIDATION_FINAL_SEED` (the set earlier sweeps called final)."""
 FINAL_EPISODES = "final_episodes.json"
-"""Beside a result.json: the final student's per-episode results on the held-out final seeds."""
-FINAL_SEED = 100_000
-"""First seed of the final evaluation: far from collection (0+, 1000·seed+) and per-round evaluation (10000+)."""
+"""The per-episode file of results written before the protocol: the final student on seeds 100000+ (validation)."""
 
 
 @dataclass(frozen=True)
@@ -63,10 +67,14 @@ class Budget:
     """The teacher's variant."""
     batch_size: int = 128
     workers: int = 2
-    final_episodes: int = 0
-    """Held-out episodes (seeds FINAL_SEED+) for each run's final student; 0: none."""
+    test_episodes: int = 0
+    """Test episodes (`dexvil.protocol.TEST`) for each run's final student, scored once; 0: none."""
+    validation_final_episodes: int = 0
+    """Validation episodes (from `dexvil.protocol.VALIDATION_FINAL_SEED`) for each run's final student too."""
     rl_seeds: int | None = None
     """Seeds of the visual-RL baseline (default: as many as the other runs)."""
+    rl_wall_matched: bool = False
+    """Visual RL trains for the wall time of the same task and seed's fig4 DAgger run (not `rl_timesteps`)."""
     per_task: tuple[tuple[str, dict[str, object]], ...] = ()
     """(task, {field: value}) where a task departs from the fields above."""
 
@@ -78,23 +86,25 @@ class Budget:
 BUDGETS: dict[str, Budget] = {
     # Seconds: every code path once, for CI.
     "smoke": Budget(size=32, rounds=2, episodes_per_round=1, epochs_per_round=1, eval_episodes=1, rl_timesteps=64,
-                    rl_n_steps=32, rl_envs=1, rl_ppo_epochs=1, batch_size=64, workers=1, final_episodes=2,
-                    per_task=(("pen", {"lr_schedule": "cosine"}),)),
+                    rl_n_steps=32, rl_envs=1, rl_ppo_epochs=1, batch_size=64, workers=1, test_episodes=2,
+                    validation_final_episodes=1, per_task=(("pen", {"lr_schedule": "cosine"}),)),
     # One figure for one task in well under 2 hours on a 2-core CPU (see docs/results/README.md for wall times).
     "cpu": Budget(size=64, rounds=4, episodes_per_round=20, epochs_per_round=3, eval_episodes=30, rl_timesteps=20_000,
                   rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3),
-    # The paper's setting at 64², sized so that a 2-core CPU reaches the paper's level: 5 rounds of 40 trajectories,
-    # 3 epochs per round on the aggregate (relocate 15: it needs 11-13k gradient steps, and at 128² it learned no
-    # faster per step at 4x the cost), 100 final held-out episodes. Pen learns from hand_vil's pen.pickle_cp (0.86-0.89
-    # in this simulator, hand_dapg 0.78), on 5 rounds of 100 trajectories with a decayed rate (cosine): at 200
-    # trajectories and the constant rate its BC and DAgger ended at 0.60-0.83, wherever the rate's swing left them;
-    # Table I runs pen's DAgger from each view. Hours per task on 2 cores: docs/results/cpu-long/README.md.
+    # The paper's setting at 64², every choice read on validation seeds (docs/protocol.md): 5 rounds of 40
+    # trajectories, 3 epochs per round on the aggregate. Pen learns from hand_vil's pen.pickle_cp (hand_dapg's pen
+    # expert succeeds less often in this simulator) on 5 rounds of 100 trajectories with a decayed rate (cosine):
+    # at 200 trajectories and the constant rate its students ended wherever the rate's swing left them. Relocate
+    # trains 15 epochs per round for 9 rounds (360 trajectories): its validation curves (docs/results/cpu-long/
+    # relocate-budget/, seeds 100000-100099) level off from 280 trajectories on. Visual RL gets the wall time of
+    # its task's DAgger run. Each final student: 500 test episodes, 100 validation episodes. Table I runs pen's
+    # DAgger from each view.
     "cpu-long": Budget(size=64, rounds=5, episodes_per_round=40, epochs_per_round=3, eval_episodes=50,
-                       rl_timesteps=20_000, rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3, final_episodes=100,
-                       rl_seeds=1,
+                       rl_timesteps=20_000, rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3, test_episodes=500,
+                       validation_final_episodes=100, rl_seeds=1, rl_wall_matched=True,
                        per_task=(("pen", {"expert": "hand_vil_cp", "episodes_per_round": 100,
                                           "lr_schedule": "cosine"}),
-                                 ("relocate", {"epochs_per_round": 15}))),
+                                 ("relocate", {"epochs_per_round": 15, "rounds": 9}))),
     # The authors' settings: for a GPU machine.
     "paper": Budget(size=128, rounds=10, episodes_per_round=50, epochs_per_round=10, eval_episodes=100,
                     rl_timesteps=1_000_000, rl_n_steps=2048, rl_envs=8, rl_ppo_epochs=10, workers=8),

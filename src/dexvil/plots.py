@@ -144,6 +144,7 @@ def _plot_curves(runs: list[dict], out: Path, title: str) -> Path:
     interval resampling seeds and episodes (`seed_bootstrap_interval`); a diamond with its interval marks the
     final held-out evaluation where the budget has one."""
     from dexvil.evaluate import seed_bootstrap_interval
+    from dexvil.summary import final_evaluation
 
     figure, axes = _success_pair()
     for name in sorted({r["name"] for r in runs}):
@@ -154,7 +155,7 @@ def _plot_curves(runs: list[dict], out: Path, title: str) -> Path:
         episodes = np.array([[c[i].get("eval_episodes", r["settings"]["eval_episodes"]) for i in range(points)]
                              for c, r in zip(curves, named)])
         bands = np.array([seed_bootstrap_interval(success[:, i], episodes[:, i]) for i in range(points)])
-        finals = [r["final"] for r in named if "final" in r]
+        finals = [final for final in map(final_evaluation, named) if final]
         if finals:
             rate = np.mean([f["success_rate"] for f in finals])
             low, high = seed_bootstrap_interval([f["success_rate"] for f in finals], [f["episodes"] for f in finals])

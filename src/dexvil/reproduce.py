@@ -28,9 +28,10 @@ from dexvil.executors import Resources
 from dexvil.experiments import (
     BUDGETS,
     FINAL_EPISODES,
-    FINAL_SEED,
     RESULT,
     TABLE1_CAMERAS,
+    TEST_EPISODES_FILE,
+    VALIDATION_EPISODES_FILE,
     Budget,
     RunSpec,
     plan,
@@ -38,6 +39,8 @@ from dexvil.experiments import (
 from dexvil.jsonio import read_json, write_json
 from dexvil.metrics import METRICS, read_metrics, read_rounds
 from dexvil.plots import contact_sheet
+from dexvil.protocol import TEST, VALIDATION_FINAL_SEED, seed_ranges
+from dexvil.provenance import source_commit
 from dexvil.workers import get_executor, report_above
 
 
@@ -82,7 +85,8 @@ def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) 
     """Run `spec` at `budget` (resuming what is there) and write its result.json.
 
     Its `wall_seconds` is the run's own, as its curve records it (so a run reused or resumed keeps its time);
-    a run that is `same_as` a finished one takes that one's result.
+    a run that is `same_as` a finished one takes that one's result. The result records what a reviewer needs to
+    rerun it: the source's commit, the command and the protocol's seed ranges.
     """
     path = spec.folder(out) / RESULT
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -90,13 +94,17 @@ def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) 
         return path
     task_settings = BUDGETS[budget].for_task(spec.task)
     curve = _execute(spec, task_settings, out, progress)
-    final = _final_evaluation(spec, task_settings, out, progress) if task_settings.final_episodes else None
     result = {**asdict(spec), "budget": budget, "settings": asdict(task_settings), "curve": curve,
               "success_rate": curve[-1]["success_rate"], "wall_seconds": curve[-1]["wall_seconds"],
               "run_folder": str(spec.run_folder(out).relative_to(out)), "size": task_settings.size,
               "expert": task_settings.expert}
-    if final:
-        result["final"] = final
+    if task_settings.test_episodes:
+        result["test"] = _test_evaluation(spec, task_settings, out, progress)
+    if task_settings.validation_final_episodes:
+        result["validation_final"] = _validation_evaluation(spec, task_settings, out, progress)
+    result["provenance"] = {**source_commit(), "seed_ranges": seed_ranges(),
+                            "command": f"dexvil reproduce {spec.experiment} --tasks {spec.task} --seeds "
+                                       f"{spec.seed + 1} --budget {budget} --out OUT"}
     write_json(path, result)
     return path
 
@@ -113,21 +121,59 @@ def _copy_twin_result(spec: RunSpec, budget: str, out: Path) -> bool:
     if result["budget"] != budget:
         return False
     write_json(spec.folder(out) / RESULT, result | asdict(spec))
-    if (source / FINAL_EPISODES).is_file():
-        shutil.copyfile(source / FINAL_EPISODES, spec.folder(out) / FINAL_EPISODES)
+    for name in (TEST_EPISODES_FILE, VALIDATION_EPISODES_FILE, FINAL_EPISODES):
+        if (source / name).is_file():
+            shutil.copyfile(source / name, spec.folder(out) / name)
     return True
 
 
-def _final_evaluation(spec: RunSpec, budget: Budget, out: Path, progress: bool) -> dict:
-    """The run's last student on `final_episodes` seeds from FINAL_SEED, which no training or selection used;
-    its per-episode results go beside result.json (FINAL_EPISODES)."""
+def _test_evaluation(spec: RunSpec, budget: Budget, out: Path, progress: bool) -> dict:
+    """The run's final student on the budget's test episodes (`dexvil.protocol.TEST`), scored once, beside the
+    expert on the same episodes; the per-episode results go beside result.json (TEST_EPISODES_FILE)."""
+    report = _evaluate_final(spec, budget, out, TEST.first, budget.test_episodes, progress)
+    expert = _expert_episodes(spec.task, budget, out, TEST.first, budget.test_episodes, progress)
+    episodes = [{**_episode(e), "expert_success": x["success"]} for e, x in zip(report["per_episode"], expert,
+                                                                                strict=True)]
+    write_json(spec.folder(out) / TEST_EPISODES_FILE, episodes, indent=1)
+    expert_rate = sum(e["expert_success"] for e in episodes) / len(episodes)
+    return {**_summary(report), "expert_success_rate": expert_rate}
+
+
+def _validation_evaluation(spec: RunSpec, budget: Budget, out: Path, progress: bool) -> dict:
+    """The run's final student on the validation episodes from VALIDATION_FINAL_SEED too, so that the same student
+    on both sets shows what the choice of episodes does (VALIDATION_EPISODES_FILE)."""
+    report = _evaluate_final(spec, budget, out, VALIDATION_FINAL_SEED, budget.validation_final_episodes, progress)
+    write_json(spec.folder(out) / VALIDATION_EPISODES_FILE, [_episode(e) for e in report["per_episode"]], indent=1)
+    return _summary(report)
+
+
+def _evaluate_final(spec: RunSpec, budget: Budget, out: Path, seed: int, episodes: int, progress: bool) -> dict:
     from dexvil.evaluate import evaluate_run
 
-    report = evaluate_run(spec.run_folder(out), budget.final_episodes, seed=FINAL_SEED, workers=budget.workers,
-                          progress=progress, reuse=True)
-    episodes = [{"seed": e["seed"], "success": e["success"], "goal_achieved_steps": e["goal_achieved_steps"],
-                 "steps": e["length"]} for e in report["per_episode"]]
-    write_json(spec.folder(out) / FINAL_EPISODES, episodes, indent=1)
+    return evaluate_run(spec.run_folder(out), episodes, seed=seed, workers=budget.workers, progress=progress,
+                        reuse=True)
+
+
+def _expert_episodes(task: str, budget: Budget, out: Path, seed: int, episodes: int, progress: bool) -> list[dict]:
+    """The budget's expert on episodes seed … seed+episodes-1 of `task`, rolled out once per sweep folder
+    (OUT/experts/<task>/<variant>/seed<seed>_n<episodes>.json)."""
+    from dexvil.evaluate import evaluate_expert
+
+    path = Path(out) / "experts" / task / budget.expert / f"seed{seed}_n{episodes}.json"
+    if not path.is_file():
+        _, results = evaluate_expert(task, budget.expert, episodes, seed=seed, workers=budget.workers,
+                                     progress=progress)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_json(path, [_episode(asdict(r)) for r in results], indent=1)
+    return read_json(path, "delete it to roll the expert out again")
+
+
+def _episode(result: dict) -> dict:
+    return {"seed": result["seed"], "success": result["success"], "goal_achieved_steps": result["goal_achieved_steps"],
+            "steps": result["length"] if "length" in result else result["steps"]}
+
+
+def _summary(report: dict) -> dict:
     return {"success_rate": report["success_rate"], "success_ci95": report["success_ci95"],
             "episodes": report["episodes"], "seeds": report["seeds"]}
 
@@ -138,7 +184,7 @@ def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[
     wall_seconds, steps, success_rate)."""
     folder = spec.run_folder(root)
     if spec.name == "visual-rl":
-        return _visual_rl(spec, budget, folder, progress)
+        return _visual_rl(spec, budget, root, folder, progress)
     camera, touch = spec.student_view()
     decay = 1.0 if spec.name == "bc" else 0.2  # BC: β = 1 in every round; DAgger: the authors' 1, 0.2, 0.04, ...
     options = DaggerConfig(task=spec.task, rounds=budget.rounds, episodes_per_round=budget.episodes_per_round,
@@ -153,13 +199,19 @@ def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[
             for r in read_rounds(folder)]
 
 
-def _visual_rl(spec: RunSpec, budget: Budget, folder: Path, progress: bool) -> list[dict]:
+def _visual_rl(spec: RunSpec, budget: Budget, root: Path, folder: Path, progress: bool) -> list[dict]:
+    """PPO for `rl_timesteps`, or (`rl_wall_matched`) for the wall time of the same task and seed's fig4 DAgger run,
+    evaluated about five times along the way."""
     per_iteration = budget.rl_n_steps * budget.rl_envs
-    iterations = max(1, budget.rl_timesteps // per_iteration)
-    trainer = RLConfig(timesteps=budget.rl_timesteps, envs=budget.rl_envs, n_steps=budget.rl_n_steps,
+    timesteps, minutes = budget.rl_timesteps, None
+    iterations = max(1, timesteps // per_iteration)
+    if budget.rl_wall_matched:
+        minutes = _dagger_minutes(spec, root)
+        timesteps, iterations = 10**9, max(5, round(minutes * 60 / _SECONDS_PER_ITERATION))
+    trainer = RLConfig(timesteps=timesteps, envs=budget.rl_envs, n_steps=budget.rl_n_steps,
                        batch_size=min(256, per_iteration), n_epochs=budget.rl_ppo_epochs,
-                       eval_every=max(1, iterations // 4), eval_episodes=budget.eval_episodes,
-                       eval_workers=budget.workers, seed=spec.seed)
+                       eval_every=max(1, iterations // 5), eval_episodes=budget.eval_episodes,
+                       eval_workers=budget.workers, seed=spec.seed, max_minutes=minutes)
     run = compose("visual-rl", VisualRLConfig(task=spec.task, size=budget.size), PolicyOptions(),
                   trainer)
     train_run(run, folder, resume=(folder / "config.json").exists(), progress=progress)
@@ -167,6 +219,19 @@ def _visual_rl(spec: RunSpec, budget: Budget, folder: Path, progress: bool) -> l
     return [{"trajectories": m["trajectories"], "wall_seconds": m["wall_seconds"], "steps": m["step"],
              "success_rate": m["success_rate"], "eval_episodes": budget.eval_episodes}
             for m in lines if m.get("success_rate") is not None]
+
+
+_SECONDS_PER_ITERATION = 50
+"""A rough PPO iteration (1,024 env steps at 64², 2 environments, 2 cores): only sets how often it is evaluated."""
+
+
+def _dagger_minutes(spec: RunSpec, root: Path) -> float:
+    """The wall time of fig4's DAgger run of the same task and seed, which runs before visual RL in the plan."""
+    dagger = RunSpec("fig4", spec.task, "dagger", spec.seed).folder(root) / RESULT
+    if not dagger.is_file():
+        raise ConfigError(f"Visual RL trains for the wall time of {spec.task}'s DAgger run, which has no result yet "
+                          f"({dagger}): run fig4's DAgger seed {spec.seed} first (the local executor does).")
+    return read_json(dagger, "delete it to rerun that run")["wall_seconds"] / 60
 
 
 def _table1_views_sheet(budget: Budget, root: Path) -> Path:

@@ -25,11 +25,18 @@ def paper_rows() -> list[tuple[str, str, str, str]]:
     return rows
 
 
+def final_evaluation(result: dict) -> dict | None:
+    """A run's final evaluation: on the test seeds where it has one, else (results written before the protocol)
+    on the validation seeds from 100000 that earlier sweeps called final."""
+    return result.get("test") or result.get("final")
+
+
 def final_point(result: dict) -> tuple[float, int]:
-    """A run's success and episode count: its final held-out evaluation where the budget has one, else its last
+    """A run's success and episode count: its final evaluation where the budget has one, else its last
     per-round evaluation."""
-    if "final" in result:
-        return result["final"]["success_rate"], result["final"]["episodes"]
+    final = final_evaluation(result)
+    if final:
+        return final["success_rate"], final["episodes"]
     return result["success_rate"], result["curve"][-1].get("eval_episodes", result["settings"]["eval_episodes"])
 
 

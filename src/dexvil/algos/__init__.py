@@ -89,8 +89,22 @@ def compose(name: str, options: Any, student: PolicyOptions, trainer: Any) -> Ru
 
 
 def train_run(run: RunConfig, out: Path, *, resume: bool = False, progress: bool = True) -> TrainResult:
-    """Train (or resume) `run` with its algorithm in `out`."""
+    """Train (or resume) `run` with its algorithm in `out` (its seeds checked against `dexvil.protocol` first)."""
+    check_seeds(run)
     return resolve(ALGORITHMS.get(run.algo).train)(run, Path(out), resume=resume, progress=progress)
+
+
+def check_seeds(run: RunConfig) -> None:
+    """Refuse a run whose per-round evaluation leaves the validation range or whose DAgger rollouts leave the
+    training range: no choice reads a test seed."""
+    from dexvil.protocol import TRAIN, VALIDATION
+
+    options, trainer = algorithm_options(run), trainer_options(run)
+    for settings in (options, trainer):
+        if getattr(settings, "eval_episodes", 0):
+            VALIDATION.check(settings.eval_seed, settings.eval_episodes, "The per-round evaluation")
+    if isinstance(options, DaggerConfig):
+        TRAIN.check(options.seed, options.rounds * options.episodes_per_round, "DAgger's rollouts")
 
 
 def algorithm_options(run: RunConfig) -> Any:
