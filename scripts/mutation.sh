@@ -51,7 +51,6 @@ declare -A SOURCE=(
 )
 declare -A TESTS=(
     [evaluate]="tests/test_evaluate_stats.py
-tests/test_rollout.py::test_seed_bootstrap_interval
 tests/test_rollout.py::test_wilson_interval_against_hand_computed_values"
     [pickle_reader]="tests/test_pickle_reader.py
 tests/test_experts.py

@@ -26,7 +26,6 @@ from dexvil.evaluate import (
     evaluate_run,
     evaluate_student,
     record_video,
-    seed_bootstrap_interval,
     student_video,
     summarize,
     video_frames,
@@ -56,33 +55,6 @@ def test_wilson_interval_equals_the_textbook_bounds(successes, trials):
 def test_wilson_interval_of_no_trials_is_everything():
     assert wilson_interval(0, 0) == (0.0, 1.0) and wilson_interval(0, 0, z=3.0) == (0.0, 1.0)
     assert wilson_interval(0, 5)[0] == 0.0 and wilson_interval(5, 5)[1] == 1.0
-
-
-def test_seed_bootstrap_of_one_seed_is_the_binomial_quantiles():
-    # Binomial(100, 0.5): P(X ≤ 39) = 0.018 < 0.025 < P(X ≤ 40) = 0.028, P(X ≤ 59) = 0.972 < 0.975 < 0.982.
-    assert seed_bootstrap_interval([0.5], [100]) == pytest.approx((0.40, 0.60), abs=1e-12)
-    # Binomial(100, 0.9): P(X ≤ 83) = 0.0206, P(X ≤ 84) = 0.0399, P(X ≤ 95) = 0.9763 (P(X ≤ 94) = 0.9424).
-    assert seed_bootstrap_interval([0.9], [100]) == pytest.approx((0.84, 0.95), abs=1e-12)
-
-
-def test_seed_bootstrap_resamples_the_seeds():
-    # Two seeds at 0 and 1: a draw of both "0" seeds (p = 1/4) or both "1" seeds gives 0 or 1.
-    assert seed_bootstrap_interval([0.0, 1.0], [10, 10]) == (0.0, 1.0)
-    # Three seeds at 1/4 over 4 episodes: 12 draws, Binomial(12, 1/4): P(0) = 0.032, P(≤ 5) = 0.946, P(≤ 6) = 0.986.
-    assert seed_bootstrap_interval([0.25, 0.25, 0.25], [4, 4, 4]) == pytest.approx((0.0, 0.5), abs=1e-12)
-
-
-def test_seed_bootstrap_defaults_and_seeding():
-    rates, episodes = [0.3, 0.6, 0.55, 0.8, 0.45, 0.7, 0.5], [37, 41, 53, 29, 60, 44, 35]
-    default = seed_bootstrap_interval(rates, episodes)
-    assert default == seed_bootstrap_interval(rates, episodes, draws=10_000, seed=0)
-    assert default != seed_bootstrap_interval(rates, episodes, draws=10_000, seed=1)
-    assert default != seed_bootstrap_interval(rates, episodes, draws=9_999, seed=0)
-    assert default != seed_bootstrap_interval(rates, episodes, draws=10_001, seed=0)
-    assert isinstance(default[0], float) and isinstance(default[1], float)
-    for rates, episodes in (([], []), ([0.5], [])):
-        with pytest.raises(ValueError, match=r"^Need one episode count per seed, and at least one seed\.$"):
-            seed_bootstrap_interval(rates, episodes)
 
 
 def _result(seed, success, episode_return=1.0, seconds=0.5):

@@ -6,7 +6,7 @@ import shutil
 import pytest
 
 from dexvil.cli import main
-from dexvil.evaluate import seed_bootstrap_interval
+from dexvil.intervals import wilson_interval
 from dexvil.experiments import (
     BUDGETS,
     PAPER_FIGURES,
@@ -147,17 +147,26 @@ def test_summary_sets_every_paper_number_beside_the_measured_one(smoke):
     rows = _summary_rows(smoke / "summary.md")
     for (experiment, task, name), paper in PAPER_FIGURES.items():
         assert rows[experiment, task, name][0] == paper
-    assert rows["fig4", "hammer", "bc"][1:] == ["not run yet"] + [""] * 6
+    assert rows["fig4", "hammer", "bc"][1:] == ["not run yet"] + [""] * 8
     table1 = {key: cells for key, cells in rows.items() if key[0] == "table1"}
     assert len(table1) == 16 and rows["table1", "pen", "view_5, no-touch"][:2] == ["0.76", "not run yet"]
     assert [rows["table1", "pen", f"{view}, touch"][0] for view in TABLE1_CAMERAS] == [
         f"{p / 100:.2f}" for p in PAPER_TABLE1[True]] + ["–", "–"]
     bc = json.loads((smoke / "fig4" / "pen" / "bc" / "seed0" / "result.json").read_text())
     rate = bc["test"]["success_rate"]
-    low, high = seed_bootstrap_interval([rate], [2])
-    assert rows["fig4", "pen", "bc"] == ["0.70", f"**{rate:.2f}** ({low:.2f}-{high:.2f})", f"{rate:.2f} (2 episodes)",
-                                         "1", "hand_dapg", "32²", f"2, {bc['curve'][-1]['steps']}",
-                                         f"{bc['wall_seconds'] / 60:.0f} min"]
+    low, high = wilson_interval(round(2 * rate), 2)
+    first = TEST.first
+    assert rows["fig4", "pen", "bc"][:6] == [
+        "0.70", f"**{rate:.3f}** ({low:.3f}-{high:.3f}; 2 episodes, seeds {first}-{first + 1})", f"{rate:.2f}",
+        f"{bc['test']['expert_success_rate']:.2f}",
+        f"{rate / bc['test']['expert_success_rate']:.2f}" if bc["test"]["expert_success_rate"] else "–",
+        rows["fig4", "pen", "bc"][5]]
+    assert rows["fig4", "pen", "bc"][5].endswith("; 1 episodes, seeds 100000-100000)")
+    assert rows["fig4", "pen", "bc"][6:] == ["1", "32²", f"2, {bc['curve'][-1]['steps']}",
+                                             f"{bc['wall_seconds'] / 60:.0f} min"]
+    summary = (smoke / "summary.md").read_text()
+    assert "- fig4 pen, test episodes (2; 1 and 1 seeds): DAgger" in summary
+    assert "- fig5 pen, test episodes (2; 1 and 1 seeds): touch" in summary
     assert rows["fig5", "pen", "touch"][1:] == rows["fig4", "pen", "dagger"][1:], "the same run"
 
 

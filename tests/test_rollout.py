@@ -23,19 +23,6 @@ def test_workers_must_be_positive():
         run_episodes(EnvConfig(task="door", camera=None), load_expert("door"), [0], workers=0)
 
 
-def test_seed_bootstrap_interval():
-    from dexvil.evaluate import seed_bootstrap_interval
-
-    low, high = seed_bootstrap_interval([0.5], [100])  # one seed: the episode bootstrap, ≈ Wald ±0.098
-    assert 0.39 < low < 0.42 and 0.58 < high < 0.61
-    spread = seed_bootstrap_interval([0.2, 0.5, 0.8], [100, 100, 100])
-    assert spread[0] < 0.3 and spread[1] > 0.7, "the spread between seeds widens the interval"
-    assert seed_bootstrap_interval([1.0, 1.0], [50, 50]) == (1.0, 1.0)
-    assert seed_bootstrap_interval([0.3, 0.6], [10, 20], seed=1) == seed_bootstrap_interval([0.3, 0.6], [10, 20], seed=1)
-    with pytest.raises(ValueError, match="one episode count per seed"):
-        seed_bootstrap_interval([0.5, 0.5], [10])
-
-
 def zero_action(obs):
     """A policy written outside dexvil: a module-level function of the observation."""
     assert set(obs) == {"rgb", "proprio", "touch"}, "the expert's state is not shown"

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hashlib
-import math
 import pickle
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
@@ -14,6 +13,7 @@ import numpy as np
 
 from dexvil.config import EnvConfig
 from dexvil.errors import ConfigError, CorruptFileError
+from dexvil.intervals import wilson_interval
 from dexvil.jsonio import read_json, write_json
 from dexvil.rollout import EpisodeResult, Policy, run_episode, run_episodes
 from dexvil.video import write_video
@@ -30,35 +30,6 @@ class EvalSummary:
 
     def as_dict(self) -> dict:
         return asdict(self)
-
-
-def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
-    """95% Wilson score interval for a binomial proportion (sound at 0% and 100%)."""
-    if trials == 0:
-        return (0.0, 1.0)
-    p = successes / trials
-    denominator = 1 + z * z / trials
-    centre = (p + z * z / (2 * trials)) / denominator
-    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
-    return (max(0.0, centre - half), min(1.0, centre + half))
-
-
-def seed_bootstrap_interval(rates: Sequence[float], episodes: Sequence[int], *, draws: int = 10_000,
-                            seed: int = 0) -> tuple[float, float]:
-    """95% interval of the mean success over seeds: resample the seeds, then each seed's episodes.
-
-    A two-level bootstrap: seed s with success rate p over n episodes is redrawn
-    as Binomial(n, p) / n (its episodes resampled with replacement). With one
-    seed it is the episode bootstrap of that seed.
-    """
-    if len(rates) != len(episodes) or not len(rates):
-        raise ValueError("Need one episode count per seed, and at least one seed.")
-    rng = np.random.default_rng(seed)
-    rates, episodes = np.asarray(rates, float), np.asarray(episodes, int)
-    pick = rng.integers(len(rates), size=(draws, len(rates)))
-    means = (rng.binomial(episodes[pick], rates[pick]) / episodes[pick]).mean(axis=1)
-    low, high = np.percentile(means, [2.5, 97.5])
-    return float(low), float(high)
 
 
 def summarize(results: Sequence[EpisodeResult]) -> EvalSummary:

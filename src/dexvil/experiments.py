@@ -175,6 +175,15 @@ def plan(experiment: str, tasks: tuple[str, ...], seeds: int, rl_seeds: int | No
 
 def read_results(root: Path) -> list[dict]:
     """Every result.json of the sweep at `root`, in its experiments' folders (another sweep kept inside it, such as
-    docs/results/cpu-long in docs/results, is not part of it)."""
-    return [read_json(path, "rerun that experiment's run, or restore the file")
-            for experiment in EXPERIMENTS for path in sorted((Path(root) / experiment).rglob(RESULT))]
+    docs/results/cpu-long in docs/results, is not part of it), each with its per-episode results beside it under
+    "per_episode": {"test": [...], "validation": [...]} (where the files exist)."""
+    results = []
+    for experiment in EXPERIMENTS:
+        for path in sorted((Path(root) / experiment).rglob(RESULT)):
+            result = read_json(path, "rerun that experiment's run, or restore the file")
+            files = {"test": TEST_EPISODES_FILE,
+                     "validation": VALIDATION_EPISODES_FILE if "test" in result else FINAL_EPISODES}
+            result["per_episode"] = {split: read_json(path.parent / name, "rerun that run's final evaluation")
+                                     for split, name in files.items() if (path.parent / name).is_file()}
+            results.append(result)
+    return results

@@ -140,11 +140,11 @@ def plot_reproduction(root: Path) -> list[Path]:
 
 
 def _plot_curves(runs: list[dict], out: Path, title: str) -> Path:
-    """Success against trajectories and against wall time, one line per run name: the mean over seeds with a 95%
-    interval resampling seeds and episodes (`seed_bootstrap_interval`); a diamond with its interval marks the
-    final held-out evaluation where the budget has one."""
-    from dexvil.evaluate import seed_bootstrap_interval
-    from dexvil.summary import final_evaluation
+    """Success against trajectories and against wall time, one line per run name: the mean over seeds of each
+    per-round evaluation with the seeds' range (Wilson for one seed); a diamond marks the final student's score
+    with the summary's interval (`dexvil.summary.cell`), on the test episodes where the runs have them."""
+    from dexvil.intervals import wilson_interval
+    from dexvil.summary import cell
 
     figure, axes = _success_pair()
     for name in sorted({r["name"] for r in runs}):
@@ -152,41 +152,40 @@ def _plot_curves(runs: list[dict], out: Path, title: str) -> Path:
         curves = [r["curve"] for r in named]
         points = min(len(c) for c in curves)
         success = np.array([[c[i]["success_rate"] for i in range(points)] for c in curves])
-        episodes = np.array([[c[i].get("eval_episodes", r["settings"]["eval_episodes"]) for i in range(points)]
-                             for c, r in zip(curves, named)])
-        bands = np.array([seed_bootstrap_interval(success[:, i], episodes[:, i]) for i in range(points)])
-        finals = [final for final in map(final_evaluation, named) if final]
-        if finals:
-            rate = np.mean([f["success_rate"] for f in finals])
-            low, high = seed_bootstrap_interval([f["success_rate"] for f in finals], [f["episodes"] for f in finals])
+        if len(curves) == 1:
+            counts = [curves[0][i].get("eval_episodes", named[0]["settings"]["eval_episodes"]) for i in range(points)]
+            bands = np.array([wilson_interval(round(rate * n), n) for rate, n in zip(success[0], counts)])
+        else:
+            bands = np.stack([success.min(axis=0), success.max(axis=0)], axis=1)
+        final = cell(named, "test") or cell(named, "validation")
         for axis, key in zip(axes, ("trajectories", "wall_seconds")):
             x = np.array([[c[i][key] for i in range(points)] for c in curves]).mean(axis=0)
             line, = axis.plot(x, success.mean(axis=0), "o-", label=f"{name} ({len(curves)} seed(s))")
             axis.fill_between(x, bands[:, 0], bands[:, 1], color=line.get_color(), alpha=0.2)
-            if finals:
+            if final:
+                rate, (low, high), _ = final
                 axis.errorbar([x[-1]], [rate], yerr=[[rate - low], [high - rate]], fmt="D", color=line.get_color(),
                               capsize=3, markersize=5)
     return _save_success_pair(figure, axes, ("trajectories", "wall time (s)"),
-                              f"{title}: mean over seeds, 95% interval over seeds and episodes (◆ final held-out)", out)
+                              f"{title}: per-round mean, band: range over seeds; ◆ final student (test episodes where scored)", out)
 
 
 def _write_table1(runs: list[dict], out: Path) -> Path:
     """Markdown: success % per pen view, without and with touch, beside the paper's Table I."""
-    from dexvil.evaluate import seed_bootstrap_interval
     from dexvil.experiments import PAPER_TABLE1, TABLE1_CAMERAS, TABLE1_SEE_THROUGH
-    from dexvil.summary import final_point
+    from dexvil.summary import final_cell
 
     def measured(view: str, touch: str) -> str:
         cell_runs = [r for r in runs if r["name"] == f"{view}/{touch}"]
         if not cell_runs:
             return "–"
-        rates, episodes = zip(*(final_point(r) for r in cell_runs))
-        low, high = seed_bootstrap_interval(rates, episodes)
-        return f"{100 * np.mean(rates):.0f} ({100 * low:.0f}-{100 * high:.0f}, n={len(rates)})"
+        rate, (low, high), _ = final_cell(cell_runs)
+        return f"{100 * rate:.0f} ({100 * low:.0f}-{100 * high:.0f}, n={len(cell_runs)})"
 
     budget = sorted({r["budget"] for r in runs})
-    title = (f"Table I, pen: held-out success % by viewpoint (budget {', '.join(budget)}; mean over seeds, its 95% "
-             "interval over seeds and episodes, seeds n; the final held-out evaluation where the budget has one).")
+    split = "test" if all("test" in r for r in runs) else "validation (seeds 100000+)"
+    title = (f"Table I, pen: success % of each view's final student by viewpoint (budget {', '.join(budget)}; "
+             f"{split} episodes; mean over seeds, its 95% interval (Wilson for one seed), seeds n).")
     lines = [title, "",
              "| | " + " | ".join(TABLE1_CAMERAS) + " |", "|---" * (len(TABLE1_CAMERAS) + 1) + "|"]
     for touch, label in ((False, "without touch"), (True, "with touch")):

@@ -36,7 +36,7 @@ class SeedRange:
     def check(self, first: int, count: int, what: str) -> None:
         """Refuse seeds first … first + count − 1 for `what` unless they all lie in this range."""
         if not self.holds(first, count):
-            raise ConfigError(f"{what} uses seeds {first}-{first + count - 1}, outside the {self.name} range "
+            raise ConfigError(f"{what} would read seeds {first}-{first + count - 1}, outside the {self.name} range "
                               f"{self.first}-{self.stop - 1} ({self.use}): pick seeds in that range "
                               "(dexvil.protocol; docs/protocol.md).")
 

@@ -1,4 +1,10 @@
-"""One markdown table: every number of the paper's Fig. 4, Fig. 5 and Table I beside dexvil's, from result.json alone."""
+"""One markdown table: every number of the paper's Fig. 4, Fig. 5 and Table I beside dexvil's, and the paired
+comparisons the paper makes, from the result files alone.
+
+A cell is scored on the test episodes where its runs have them (`dexvil.protocol`), with the validation episodes
+from 100000 beside it; its interval is Wilson for one seed and the joint bootstrap for several
+(`dexvil.intervals`). Results written before the protocol have only the validation episodes.
+"""
 
 from __future__ import annotations
 
@@ -7,12 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
-from dexvil.evaluate import seed_bootstrap_interval
 from dexvil.experiments import EXPERIMENTS, PAPER_FIGURES, PAPER_TABLE1, TABLE1_CAMERAS, TABLE1_VIEWS
+from dexvil.intervals import cell_interval, episode_matrix, paired_difference, wilson_interval, wording
 
 SUMMARY = "summary.md"
-HEADER = ("| experiment | task | run | paper | dexvil | per seed | seeds | expert | frames | trajectories, "
-          "gradient steps | wall time per seed |")
+HEADER = ("| experiment | task | run | paper | dexvil, test | per seed | expert, same episodes | student ÷ expert "
+          "| validation, seeds 100000+ | seeds | frames | trajectories, gradient steps | wall time per seed |")
+COMPARISONS = (("fig4", "dagger", "bc", "DAgger", "BC"), ("fig5", "touch", "no-touch", "touch", "no touch"))
+"""The paper's claims A > B: (experiment, run A, run B, A's and B's names in prose)."""
 
 
 def paper_rows() -> list[tuple[str, str, str, str]]:
@@ -31,44 +39,83 @@ def final_evaluation(result: dict) -> dict | None:
     return result.get("test") or result.get("final")
 
 
-def final_point(result: dict) -> tuple[float, int]:
-    """A run's success and episode count: its final evaluation where the budget has one, else its last
-    per-round evaluation."""
-    final = final_evaluation(result)
-    if final:
-        return final["success_rate"], final["episodes"]
-    return result["success_rate"], result["curve"][-1].get("eval_episodes", result["settings"]["eval_episodes"])
+def cell(runs: Sequence[dict], split: str) -> tuple[float, tuple[float, float], str] | None:
+    """The mean success of a cell's runs on `split` ("test" or "validation") with its interval and a note of the
+    episodes; None where the runs have no per-episode results there."""
+    episodes = [r.get("per_episode", {}).get(split) for r in runs]
+    if not all(episodes):
+        return None
+    matrix = episode_matrix(episodes)
+    first, last = min(e["seed"] for e in episodes[0]), max(e["seed"] for e in episodes[0])
+    return float(matrix.mean()), cell_interval(matrix), f"{matrix.shape[1]} episodes, seeds {first}-{last}"
+
+
+def final_cell(runs: Sequence[dict]) -> tuple[float, tuple[float, float], str]:
+    """A cell's final score: on the test episodes, else the validation ones, else (results of budgets without a
+    final evaluation) the last per-round evaluation, with the seeds' range for several seeds (named as such)."""
+    measured = cell(runs, "test") or cell(runs, "validation")
+    if measured:
+        return measured
+    rates = [r["success_rate"] for r in runs]
+    count = runs[0]["curve"][-1].get("eval_episodes", runs[0]["settings"]["eval_episodes"])
+    if len(runs) == 1:
+        return rates[0], wilson_interval(round(rates[0] * count), count), f"last round, {count} episodes"
+    return float(np.mean(rates)), (min(rates), max(rates)), f"last round, {count} episodes; range over seeds"
 
 
 def measured_cells(runs: Sequence[dict]) -> list[str]:
-    """The dexvil cells of one row: mean over seeds with its 95% two-level bootstrap interval, each seed's value, the
-    seed count, expert, frame size, the last point's trajectories and gradient steps, and wall time per seed."""
+    """The dexvil cells of one row (see HEADER)."""
     runs = sorted(runs, key=lambda r: r["seed"])
-    rates, episodes = zip(*(final_point(r) for r in runs))
-    low, high = seed_bootstrap_interval(rates, episodes)
-    per_seed = ", ".join(f"{rate:.2f}" for rate in rates)
-    n_episodes = sorted(set(episodes))
+    test = cell(runs, "test")
+    validation = final_cell(runs) if test is None else cell(runs, "validation")
+    per_seed = [r.get("test") or final_evaluation(r) or {"success_rate": r["success_rate"]} for r in runs]
+    expert = [r["test"]["expert_success_rate"] for r in runs if "test" in r]
     minutes = sorted(r["wall_seconds"] / 60 for r in runs)
     wall = f"{minutes[0]:.0f} min" if round(minutes[0]) == round(minutes[-1]) else \
         f"{minutes[0]:.0f}-{minutes[-1]:.0f} min"
     last = runs[0]["curve"][-1]
-    each = " each" if len(runs) > 1 else ""
-    return [f"**{np.mean(rates):.2f}** ({low:.2f}-{high:.2f})",
-            f"{per_seed} ({'/'.join(map(str, n_episodes))} episodes{each})", str(len(runs)),
-            _joined(r.get("expert", "hand_dapg") for r in runs),  # results written before the expert was recorded
+    return [_value(test), ", ".join(f"{p['success_rate']:.2f}" for p in per_seed),
+            f"{expert[0]:.2f}" if expert else "–",
+            f"{test[0] / expert[0]:.2f}" if expert and expert[0] else "–",
+            _value(validation, bold=False), str(len(runs)),
             _joined(f"{r.get('size', r['settings']['size'])}²" for r in runs),
             f"{last['trajectories']}, {last.get('steps', '–')}", wall]
+
+
+def _value(measured: tuple[float, tuple[float, float], str] | None, bold: bool = True) -> str:
+    if measured is None:
+        return "–"
+    mean, (low, high), note = measured
+    number = f"**{mean:.3f}**" if bold else f"{mean:.3f}"
+    return f"{number} ({low:.3f}-{high:.3f}; {note})"
 
 
 def _joined(values: Iterable[str]) -> str:
     return ", ".join(sorted(set(values)))
 
 
-def write_summary(results: Sequence[dict], out: Path) -> Path:
-    """`out` (markdown): one row per paper number, and per run dexvil has measured that the paper gives no number for.
+def comparisons(results: Sequence[dict]) -> list[str]:
+    """The paper's claims (DAgger > BC, touch > no touch), one line per task, each from the paired difference on
+    the same episodes: the test episodes where both cells have them, else the validation ones (named)."""
+    lines = []
+    for experiment, a_name, b_name, a_prose, b_prose in COMPARISONS:
+        for task in sorted({r["task"] for r in results if r["experiment"] == experiment}):
+            a, b = ([r for r in results if (r["experiment"], r["task"], r["name"]) == (experiment, task, name)]
+                    for name in (a_name, b_name))
+            for split in ("test", "validation"):
+                if a and b and all(r.get("per_episode", {}).get(split) for r in a + b):
+                    matrices = [episode_matrix([r["per_episode"][split] for r in runs]) for runs in (a, b)]
+                    if matrices[0].shape[1] == matrices[1].shape[1]:
+                        claim = wording(paired_difference(*matrices), a_prose, b_prose)
+                        lines.append(f"- {experiment} {task}, {split} episodes ({matrices[0].shape[1]}; "
+                                     f"{len(a)} and {len(b)} seeds): {claim}")
+                        break
+    return lines
 
-    Rows without results say so; table1's `*_no_table` views are dexvil's (the paper has no such column).
-    """
+
+def write_summary(results: Sequence[dict], out: Path) -> Path:
+    """`out` (markdown): one row per paper number, and per run dexvil has measured that the paper gives no number
+    for, then the paired comparisons. Rows without results say so; table1's `*_no_table` views are dexvil's."""
     runs: dict[tuple[str, str, str], list[dict]] = {}
     for result in results:
         runs.setdefault((result["experiment"], result["task"], result["name"]), []).append(result)
@@ -76,14 +123,21 @@ def write_summary(results: Sequence[dict], out: Path) -> Path:
     known = {row[:3] for row in rows}
     rows += sorted((*key, "–") for key in runs if key not in known)
     budgets = _joined(r["budget"] for r in results)
-    title = (f"Every number of the paper beside dexvil's (budget {budgets}). dexvil: mean success over seeds at the "
-             "last point, the final held-out evaluation where the budget has one, with a 95% interval resampling "
-             "seeds, then each seed's episodes. The paper trained on 128² frames.")
+    experts = _joined(f"{r['task']} {r.get('expert', 'hand_dapg')}" for r in results)
+    title = (f"Every number of the paper beside dexvil's (budget {budgets}; experts: {experts}). dexvil: mean success "
+             "over seeds of each final student, on the test episodes (dexvil.protocol, never read by a choice) and "
+             "on the validation episodes from seed 100000; 95% interval: Wilson for one seed, a bootstrap "
+             "resampling seeds and the shared episodes jointly for several. The expert column is the teacher on "
+             "the same test episodes. The paper trained on 128² frames.")
     lines = [title, "", HEADER, "|---" * HEADER.count(" | ") + "|---|"]
     for experiment, task, name, paper in sorted(rows, key=lambda row: EXPERIMENTS.index(row[0])):
         measured = measured_cells(runs[experiment, task, name]) if (experiment, task, name) in runs else \
-            ["not run yet"] + [""] * 6
+            ["not run yet"] + [""] * 8
         lines.append("| " + " | ".join([experiment, task, name.replace("/", ", "), paper, *measured]) + " |")
+    claims = comparisons(results)
+    if claims:
+        lines += ["", "Paired differences on the same episodes (95% bootstrap: seeds apart, episodes jointly):", "",
+                  *claims]
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
     return out
