@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 import torch
 
+from dexvil.choices import Sampler, TouchMode, names
 from dexvil.data.dataset import (
-    SAMPLERS,
-    TOUCH_MODES,
     DemoDataset,
     check_sampler,
     frame_stack_indices,
@@ -171,7 +170,7 @@ def test_refusals_name_the_problem(coded, tmp_path):
         DemoDataset(coded, touch="analog")
     with pytest.raises(DatasetError, match=r"has no 'view_1' images: it holds vil_camera, fixed\.$"):
         DemoDataset(coded, camera="view_1")
-    assert TOUCH_MODES == ("binary", "raw", "off") and SAMPLERS == ("windows", "iid")
+    assert names(TouchMode) == ("binary", "raw", "off") and names(Sampler) == ("windows", "iid")
     broken = _write(tmp_path / "broken.hdf5")
     with h5py.File(broken, "a") as file:
         del file["data/demo_1/obs/proprio"]

@@ -14,6 +14,7 @@ import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
+from dexvil.choices import Compression, GLBackend, Quality, names
 from dexvil.cli_args import worker_count
 from dexvil.cli_train import add_train_parser, config_defaults, named_algorithm
 from dexvil.errors import ConfigError, DexvilError
@@ -304,7 +305,7 @@ def _parser() -> argparse.ArgumentParser:
         prog="dexvil", description="Deep visuomotor policies for the Adroit hand, learned by imitation."
     )
     parser.add_argument(
-        "--gl", choices=("egl", "osmesa", "glfw"),
+        "--gl", choices=names(GLBackend),
         help="OpenGL backend for MuJoCo rendering (default: $MUJOCO_GL, else egl without a display)",
     )
     parser.add_argument(
@@ -456,10 +457,10 @@ def _camera_argument(parser: argparse.ArgumentParser, text: str, required: bool 
 
 def _image_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--size", type=int, default=128, help="image size in pixels (default: 128, the paper's)")
-    parser.add_argument("--quality", default="fast", choices=("fast", "paper"),
+    parser.add_argument("--quality", default="fast", choices=names(Quality),
                         help="fast: no shadows, reflections or multisampling (default, 11-17× faster); paper: MuJoCo's defaults")
     _workers_argument(parser, "parallel worker processes, one env each")
-    parser.add_argument("--compression", default="gzip", choices=("gzip", "lzf", "none"),
+    parser.add_argument("--compression", default="gzip", choices=names(Compression),
                         help="frame compression in the HDF5 file (default: gzip)")
 
 

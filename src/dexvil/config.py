@@ -14,8 +14,9 @@ import typing
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields, is_dataclass
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar
 
+from dexvil.choices import Augment, Device, Fusion, Loss, LrSchedule, Precision, Quality, Sampler, TouchMode
 from dexvil.encoders import ENCODERS, default_options
 from dexvil.errors import ConfigError, DexvilError
 from dexvil.jsonio import read_json, write_json
@@ -38,9 +39,9 @@ class EnvConfig:
     camera: str | None = "vil_camera"
     size: int = 128
     frames: int = 3
-    touch: str = "binary"
+    touch: TouchMode = "binary"
     proprio: bool = True
-    quality: str = "fast"
+    quality: Quality = "fast"
     horizon: int | None = None
 
     def make(self) -> Any:
@@ -57,13 +58,13 @@ class PolicyOptions:
     """camera to learn from (default: the dataset's first; vil_camera for new rollouts)"""
     frames: int = 3
     """frames in the stack"""
-    fusion: Literal["late", "early"] = "late"
+    fusion: Fusion = "late"
     """late: shared CNN per frame; early: frames stacked as channels"""
     touch: bool = True
     """feed the 21 binary touch sensors"""
     proprio: bool = True
     """feed proprioception"""
-    loss: Literal["nll", "mse"] = "nll"
+    loss: Loss = "nll"
     """nll: Gaussian NLL with learned log-std (the authors'); mse"""
     encoder: str = "flatten"
     """image encoder per frame, a registered name (dexvil.encoders): flatten (the paper's CNN), spatial-softmax"""
@@ -79,7 +80,7 @@ class PolicyOptions:
 class RunSettings:
     """What every trainer has: its device, when the student is evaluated, its seed, time limit and logging."""
 
-    device: Literal["auto", "cpu", "cuda"] = "auto"
+    device: Device = "auto"
     """auto: cuda if present"""
     eval_every: int = 0
     """roll the student out every E epochs (PPO: iterations); 0: only after the last"""
@@ -109,14 +110,14 @@ class TrainConfig(RunSettings):
     """samples per gradient step (with DDP: the global batch)"""
     lr: float = 3e-4
     """Adam learning rate"""
-    lr_schedule: Literal["constant", "cosine"] = "constant"
+    lr_schedule: LrSchedule = "constant"
     """constant, as in the paper; cosine: decayed step by step to 0 at the last epoch (DAgger: each round from
     --lr to 0 over its own epochs)"""
-    precision: Literal["auto", "fp32", "bf16"] = "auto"
+    precision: Precision = "auto"
     """auto: bf16 autocast on CUDA, fp32 on CPU (bf16 is 8× slower on CPUs without AMX/AVX512-BF16)"""
-    augment: Literal["none", "shift"] = "none"
+    augment: Augment = "none"
     """shift: random ±4 px shifts of each sample's frames (DrQ); none, as in the paper"""
-    sampler: Literal["windows", "iid"] = "windows"
+    sampler: Sampler = "windows"
     """windows: batches of runs of --window consecutive steps, each distinct frame encoded once (~3× faster with
     late fusion); iid: independent samples"""
     window: int = 16

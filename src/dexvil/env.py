@@ -17,8 +17,10 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from dexvil.choices import Quality, TouchMode
+from dexvil.choices import check as check_choice
 from dexvil.errors import ConfigError
-from dexvil.render import QUALITIES, create_renderer
+from dexvil.render import create_renderer
 from dexvil.tasks import PALM_SITE, TOUCH_SENSOR_PREFIX, SeeThroughCamera, TaskSpec, get_task
 
 with contextlib.redirect_stderr(io.StringIO()):
@@ -28,7 +30,6 @@ with contextlib.redirect_stderr(io.StringIO()):
 
 gymnasium.register_envs(gymnasium_robotics)
 
-TOUCH_MODES = ("binary", "raw", "off")
 # What of MuJoCo's state a sim state stores: enough to re-create every observation exactly.
 SIM_STATE = (
     mujoco.mjtState.mjSTATE_TIME
@@ -289,10 +290,8 @@ def _check_arguments(
         raise ConfigError(f"Image size must be at least {MIN_SIZE} pixels, got {size}.")
     if frames < 1:
         raise ConfigError(f"The frame stack needs at least 1 frame, got frames={frames}.")
-    if touch not in TOUCH_MODES:
-        raise ConfigError(f"Unknown touch mode {touch!r}: choose one of {', '.join(TOUCH_MODES)}.")
-    if quality not in QUALITIES:
-        raise ConfigError(f"Unknown render quality {quality!r}: choose one of {', '.join(QUALITIES)}.")
+    check_choice(TouchMode, touch, "touch mode")
+    check_choice(Quality, quality, "render quality")
     if horizon is not None and horizon < 1:
         raise ConfigError(f"The horizon must be at least 1 step, got {horizon}.")
     if render_mode not in (None, "rgb_array"):

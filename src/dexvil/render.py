@@ -15,13 +15,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from dexvil.choices import GLBackend, Quality, names
+from dexvil.choices import check as check_choice
 from dexvil.errors import ConfigError, DexvilError
 
 if TYPE_CHECKING:
     import mujoco
 
-GL_BACKENDS = ("egl", "osmesa", "glfw")
-QUALITIES = ("fast", "paper")
 _CONTEXT_SIZE = 16
 
 _INSTALL_HINT = {
@@ -72,8 +72,7 @@ def create_renderer(model: mujoco.MjModel, size: int, quality: str = "fast") -> 
     in software GL, benchmarks/bench_env.py); `"paper"` keeps MuJoCo's defaults. The fast
     setting changes `model.vis`, so give each env its own model.
     """
-    if quality not in QUALITIES:
-        raise ConfigError(f"Unknown render quality {quality!r}: choose one of {', '.join(QUALITIES)}.")
+    check_choice(Quality, quality, "render quality")
     if quality == "fast":
         model.vis.quality.offsamples = 0
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, size)
@@ -82,7 +81,7 @@ def create_renderer(model: mujoco.MjModel, size: int, quality: str = "fast") -> 
     try:
         renderer = FrameRenderer(model, size)
     except Exception as error:  # each backend fails in its own way (ImportError, OSError, FatalError...)
-        hint = _INSTALL_HINT.get(backend, f"set MUJOCO_GL to one of {', '.join(GL_BACKENDS)}")
+        hint = _INSTALL_HINT.get(backend, f"set MUJOCO_GL to one of {', '.join(names(GLBackend))}")
         raise GLBackendError(
             f"Could not create an OpenGL context with MUJOCO_GL={backend!r} ({error}); {hint}."
         ) from error

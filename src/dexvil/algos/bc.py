@@ -26,6 +26,8 @@ from tqdm import tqdm
 
 from dexvil.algos import TrainResult, algorithm_options, compose
 from dexvil.algos.configs import BCConfig
+from dexvil.choices import Augment, LrSchedule, Precision
+from dexvil.choices import check as check_choice
 from dexvil.config import (
     CheckpointError,
     PolicyOptions,
@@ -45,11 +47,6 @@ from dexvil.memory import keep_freed_memory
 from dexvil.metrics import METRICS, MetricsLog, clear_metrics, last_record
 from dexvil.policy import build_model, has_checkpoint, load_model, load_training_state, save_checkpoint
 from dexvil.workers import available_cores
-
-AUGMENTATIONS = ("none", "shift")
-LR_SCHEDULES = ("constant", "cosine")
-PRECISIONS = ("auto", "fp32", "bf16")
-
 
 class TrainingDiverged(DexvilError):
     """The loss stopped being finite."""
@@ -300,11 +297,8 @@ def _describe(metrics: dict, epochs: int) -> str:
 
 
 def _check(config: TrainConfig) -> None:
-    if config.augment not in AUGMENTATIONS:
-        raise ConfigError(f"Unknown augmentation {config.augment!r}: choose one of {', '.join(AUGMENTATIONS)}.")
-    if config.lr_schedule not in LR_SCHEDULES:
-        raise ConfigError(f"Unknown learning-rate schedule {config.lr_schedule!r}: choose one of {', '.join(LR_SCHEDULES)}.")
-    if config.precision not in PRECISIONS:
-        raise ConfigError(f"Unknown precision {config.precision!r}: choose one of {', '.join(PRECISIONS)}.")
+    check_choice(Augment, config.augment, "augmentation")
+    check_choice(LrSchedule, config.lr_schedule, "learning-rate schedule")
+    check_choice(Precision, config.precision, "precision")
     if config.epochs < 1 or config.batch_size < 1 or not config.lr > 0:
         raise ConfigError("epochs and batch size must be at least 1, and the learning rate positive.")

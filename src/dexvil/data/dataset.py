@@ -27,10 +27,10 @@ from dexvil.data.hdf5 import (
     stored_stats,
     write_stats,
 )
+from dexvil.choices import Sampler, TouchMode
+from dexvil.choices import check as check_choice
 from dexvil.errors import ConfigError
 
-TOUCH_MODES = ("binary", "raw", "off")
-SAMPLERS = ("windows", "iid")
 
 
 def frame_stack_indices(episode_lengths: list[int], frames: int) -> np.ndarray:
@@ -45,8 +45,7 @@ def frame_stack_indices(episode_lengths: list[int], frames: int) -> np.ndarray:
 
 def check_sampler(sampler: str, window: int, episode_lengths: list[int], path: Path) -> None:
     """Refuse an unknown sampler, a window under 1 step, or windows longer than the shortest episode."""
-    if sampler not in SAMPLERS:
-        raise ConfigError(f"Unknown sampler {sampler!r}: choose one of {', '.join(SAMPLERS)}.")
+    check_choice(Sampler, sampler, "sampler")
     if window < 1:
         raise ConfigError(f"The sampler's window must be at least 1 step, got --window {window}.")
     shortest = min(episode_lengths, default=window)  # no episodes: the dataset's own error says so
@@ -101,8 +100,7 @@ class DemoDataset(torch.utils.data.Dataset):
         touch: str = "binary",
         device: str | torch.device | None = None,
     ) -> None:
-        if touch not in TOUCH_MODES:
-            raise ConfigError(f"Unknown touch mode {touch!r}: choose one of {', '.join(TOUCH_MODES)}.")
+        check_choice(TouchMode, touch, "touch mode")
         self.path = Path(path)
         with open_hdf5(self.path) as file:
             self.env_args = read_env_args(file)

@@ -30,6 +30,8 @@ from typing import Any
 import h5py
 import numpy as np
 
+from dexvil.choices import Compression
+from dexvil.choices import check as check_choice
 from dexvil.data.episode import Episode
 from dexvil.errors import ConfigError, DexvilError, MissingFileError
 from dexvil.registration import env_id
@@ -40,7 +42,6 @@ ROBOMIMIC_GYM_TYPE = 2
 """robomimic's `EnvType.GYM_TYPE` (robomimic/envs/env_base.py): a gymnasium-style env made by id."""
 ROBOMIMIC_KEYS = ("env_name", "type", "env_kwargs")
 VALID_EVERY = 10
-COMPRESSIONS = ("gzip", "lzf", "none")
 # Frames: gzip at level 1 (benchmarks/bench_collect.py): within a few % of lzf in speed × size,
 # smaller files, and readable by every HDF5 tool (lzf needs h5py's filter).
 _FILTERS = {"gzip": {"compression": "gzip", "compression_opts": 1}, "lzf": {"compression": "lzf"}, "none": {}}
@@ -178,8 +179,7 @@ class DemoWriter:
     """
 
     def __init__(self, path: Path, env_args: dict[str, Any], compression: str = "gzip") -> None:
-        if compression not in COMPRESSIONS:
-            raise ConfigError(f"Unknown compression {compression!r}: choose one of {', '.join(COMPRESSIONS)}.")
+        check_choice(Compression, compression, "compression")
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.env_args = dict(env_args)
