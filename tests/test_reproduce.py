@@ -220,3 +220,21 @@ def test_table1_smoke_on_every_view(tmp_path):
     assert main(["reproduce", "table1", "--seeds", "1", "--budget", "smoke", "--out", str(tmp_path)]) == 0
     _check_table1(tmp_path, list(TABLE1_CAMERAS))
     assert (tmp_path / "table1" / "table1.md").read_text().count(", n=1)") == 16
+
+def test_visual_rl_at_equal_wall_time_trains_as_long_as_its_tasks_dagger_run(tmp_path, monkeypatch):
+    from dataclasses import replace
+
+    from dexvil.errors import ConfigError
+    from dexvil.reproduce import run_and_save
+
+    monkeypatch.setitem(BUDGETS, "smoke", replace(BUDGETS["smoke"], rl_wall_matched=True, test_episodes=0,
+                                                  validation_final_episodes=0))
+    dagger, rl = (spec for spec in plan("fig4", ("door",), 1) if spec.name in ("dagger", "visual-rl"))
+    with pytest.raises(ConfigError, match="wall time of door's DAgger run, which has no result yet"):
+        run_and_save(rl, "smoke", tmp_path)
+    run_and_save(dagger, "smoke", tmp_path)
+    wall = json.loads((dagger.folder(tmp_path) / "result.json").read_text())["wall_seconds"]
+    result = json.loads((run_and_save(rl, "smoke", tmp_path)).read_text())
+    config = json.loads((tmp_path / result["run_folder"] / "config.json").read_text())["train"]
+    assert config["max_minutes"] == pytest.approx(wall / 60) and config["timesteps"] == 10**9
+    assert result["wall_seconds"] >= wall, "PPO stops after the iteration that crosses DAgger's wall time"

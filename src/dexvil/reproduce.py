@@ -169,8 +169,9 @@ def _expert_episodes(task: str, budget: Budget, out: Path, seed: int, episodes: 
 
 
 def _episode(result: dict) -> dict:
+    """An episode's record in a per-episode file, from an `EpisodeResult` as a dict."""
     return {"seed": result["seed"], "success": result["success"], "goal_achieved_steps": result["goal_achieved_steps"],
-            "steps": result["length"] if "length" in result else result["steps"]}
+            "steps": result["length"]}
 
 
 def _summary(report: dict) -> dict:
