@@ -17,7 +17,7 @@ import numpy as np
 
 from dexvil.choices import GLBackend, Quality, names
 from dexvil.choices import check as check_choice
-from dexvil.errors import ConfigError, DexvilError
+from dexvil.errors import DexvilError
 
 if TYPE_CHECKING:
     import mujoco

@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -28,24 +29,15 @@ from dexvil.algos import TrainResult, algorithm_options, compose
 from dexvil.algos.configs import BCConfig
 from dexvil.choices import Augment, LrSchedule, Precision
 from dexvil.choices import check as check_choice
-from dexvil.config import (
-    CheckpointError,
-    PolicyOptions,
-    RunConfig,
-    TrainConfig,
-    from_fields,
-    read_run_config,
-    write_run_config,
-)
+from dexvil.algos.lifecycle import Lifecycle, open_run
+from dexvil.config import PolicyOptions, RunConfig, TrainConfig, from_fields, read_run_config
 from dexvil.data.dataset import DemoDataset, check_sampler, sample_order
 from dexvil.data.hdf5 import DatasetError, episode_lengths, open_hdf5
 from dexvil.devices import resolve_device
 from dexvil.distributed import join_group
 from dexvil.errors import ConfigError, DexvilError
-from dexvil.evaluate import evaluate_student, student_video
 from dexvil.memory import keep_freed_memory
-from dexvil.metrics import METRICS, MetricsLog, clear_metrics, last_record
-from dexvil.policy import build_model, has_checkpoint, load_model, load_training_state, save_checkpoint
+from dexvil.policy import build_model, has_checkpoint, load_model, load_training_state
 from dexvil.workers import available_cores
 
 class TrainingDiverged(DexvilError):
@@ -109,6 +101,52 @@ def fit(
     config = from_fields(TrainConfig, run.train)
     _check(config)
     out = Path(out)
+    device, group = _device_and_group(config)
+    with open_hdf5(dataset) as file:
+        check_sampler(config.sampler, config.window, episode_lengths(file, "train"), dataset)
+    run_config = open_run(out, run, resume) if group.is_main else None
+    group.barrier()  # the other ranks read the run config rank 0 checked and wrote
+    if run_config is None:
+        run_config = replace(read_run_config(out), train=run.train)
+    train_data = DemoDataset(dataset, frames=run_config.model.frames, split="train", camera=run_config.env.camera,
+                             touch=run_config.env.touch, device=device)
+    valid_data = _optional_split(dataset, run_config, device)
+    model, optimizer, trainer = _model_and_optimizer(out, run_config, config, train_data, device, resume)
+    forward = DistributedDataParallel(model) if group.world > 1 else model
+    forward = torch.compile(forward) if config.compile else forward
+    autocast = _autocast(device, config.precision)
+    life = Lifecycle(out, run_config, config, main=group.is_main, progress=progress)
+    epoch, step, train_seconds = trainer["epoch"], trainer["step"], trainer["train_seconds"]
+    last: dict = {}
+    with life.running(lambda: epoch):
+        while epoch < config.epochs and not life.out_of_time(train_seconds):
+            start = clock()
+            losses, lr = _train_epoch(forward, model, optimizer, train_data, config, group, autocast, epoch, step,
+                                      schedule_from, out, life.progress)
+            step += len(losses)
+            train_seconds += clock() - start
+            epoch += 1
+            train_seconds = group.mean(train_seconds)  # every rank stops after the same epoch
+            last = {"epoch": epoch, "step": step, "samples": step * config.batch_size,
+                    "train_loss": group.mean(float(np.mean(losses))), "train_seconds": train_seconds, "lr": lr}
+            if not group.is_main:
+                group.barrier()  # rank 0 validates, evaluates and writes the checkpoint
+                continue
+            last["valid_loss"] = _valid_loss(model, valid_data, config, autocast)
+            if life.evaluates(epoch, final=epoch >= config.epochs or life.out_of_time(train_seconds)):
+                last |= life.evaluate(model, last["samples"])
+            life.end_epoch(model, optimizer, {"epoch": epoch, "step": step, "train_seconds": train_seconds,
+                                              "rng": torch.get_rng_state()}, last)
+            if on_epoch is not None:
+                on_epoch(last)
+            if life.progress:
+                tqdm.write(_describe(last, config.epochs))
+            group.barrier()
+    return life.result(last, epochs=epoch, steps=step, train_seconds=train_seconds)
+
+
+def _device_and_group(config: TrainConfig) -> tuple[torch.device, Any]:
+    """The device this process trains on and its DDP group (a group of one without DDP)."""
     device = resolve_device(config.device)
     group = join_group(device)
     if group.world > 1 and device.type == "cuda":
@@ -117,21 +155,13 @@ def fit(
         raise ConfigError(f"--batch-size {config.batch_size} must be a multiple of the {group.world} DDP processes.")
     if device.type == "cpu":
         torch.set_num_threads(max(1, available_cores() // group.world))
-        keep_freed_memory()  # no page faults for every step's activations: 1.25× (64²) to 1.76× (128²) faster
-    with open_hdf5(dataset) as file:
-        check_sampler(config.sampler, config.window, episode_lengths(file, "train"), dataset)
-    run_config = _checked_run_config(out, run, resume) if group.is_main else None
-    if group.is_main:
-        write_run_config(out, run_config)  # a resumed run's too: config.json holds the trainer settings it ends with
-        if not resume:
-            clear_metrics(out)
-    group.barrier()  # the other ranks read the run config rank 0 checked and wrote
-    if run_config is None:
-        run_config = replace(read_run_config(out), train=run.train)
-    train_data = DemoDataset(dataset, frames=run_config.model.frames, split="train", camera=run_config.env.camera,
-                             touch=run_config.env.touch, device=device)
-    valid_data = _optional_split(dataset, run_config, device)
+        keep_freed_memory()  # no page faults for every step's activations
+    return device, group
 
+
+def _model_and_optimizer(out: Path, run_config: RunConfig, config: TrainConfig, train_data: DemoDataset,
+                         device: torch.device, resume: bool) -> tuple[torch.nn.Module, torch.optim.Optimizer, dict]:
+    """The student and its Adam, from the checkpoint when resuming (with the RNG state), else new."""
     torch.manual_seed(config.seed)
     if resume and has_checkpoint(out):
         _, model = load_model(out, device)
@@ -145,91 +175,46 @@ def fit(
     if optimizer_state is not None:
         optimizer.load_state_dict(optimizer_state)
         torch.set_rng_state(trainer["rng"])
-    forward = DistributedDataParallel(model) if group.world > 1 else model
-    forward = torch.compile(forward) if config.compile else forward
-    autocast = _autocast(device, config.precision)
-    show = progress and group.is_main
+    return model, optimizer, trainer
 
-    epoch, step, train_seconds = trainer["epoch"], trainer["step"], trainer["train_seconds"]
-    last: dict = {}
-    log = MetricsLog(out, tensorboard=config.tensorboard) if group.is_main else None
-    try:
-        while epoch < config.epochs and not (config.max_minutes and train_seconds >= 60 * config.max_minutes):
-            start = clock()
-            model.train()
-            # Seeded per epoch, so a resumed run takes the batches an uninterrupted one would (the same on every rank).
-            order = sample_order(train_data, config.sampler, config.window,
-                                 torch.Generator().manual_seed(config.seed + epoch))
-            shifts = torch.Generator().manual_seed(config.seed + epoch + 7919 * (group.rank + 1))
-            # Each rank takes its contiguous share of each global batch (a last batch too small to share is dropped).
-            batches = [order[i : i + config.batch_size].tensor_split(group.world)[group.rank]
-                       for i in range(0, len(order), config.batch_size) if len(order) - i >= group.world]
-            losses = []
-            bar = tqdm(batches, desc=f"epoch {epoch + 1}/{config.epochs}", unit="batch", disable=not show,
-                       dynamic_ncols=True, leave=False)
-            for index, indices in enumerate(bar):
-                lr = scheduled_lr(config, epoch + index / len(batches), schedule_from)
-                for param_group in optimizer.param_groups:
-                    param_group["lr"] = lr
-                batch = train_data.frame_batch(indices)
-                frames = batch["frames"]
-                if config.augment == "shift":
-                    frames = random_shift(frames, batch["frame_episodes"], 4, shifts)
-                with autocast():
-                    mean = forward(frames, batch["proprio"], batch.get("touch"), stacks=batch["stacks"])
-                loss = model.loss(mean, batch["action"])
-                if not torch.isfinite(loss):
-                    raise TrainingDiverged(
-                        f"The loss became {loss.item()} at epoch {epoch + 1}, step {step}; the last checkpoint "
-                        f"(epoch {epoch}) in {out} is intact. Lower --lr, or check the dataset with `dexvil dataset info`."
-                    )
-                optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                optimizer.step()
-                step += 1
-                losses.append(loss.item())
-                bar.set_postfix(loss=f"{losses[-1]:.3f}")
-            bar.close()
-            train_seconds += clock() - start
-            epoch += 1
-            train_seconds = group.mean(train_seconds)  # every rank stops after the same epoch
-            last = {"epoch": epoch, "step": step, "samples": step * config.batch_size,
-                    "train_loss": group.mean(float(np.mean(losses))), "train_seconds": train_seconds, "lr": lr}
-            final = epoch >= config.epochs or bool(config.max_minutes and train_seconds >= 60 * config.max_minutes)
-            if not group.is_main:
-                group.barrier()  # rank 0 validates, evaluates and writes the checkpoint
-                continue
-            last["valid_loss"] = _valid_loss(model, valid_data, config, autocast)
-            if config.eval_episodes and ((config.eval_every and epoch % config.eval_every == 0) or final):
-                eval_start = time.perf_counter()
-                summary = evaluate_student(model, run_config.env, config.eval_episodes, config.eval_seed,
-                                           config.eval_workers, progress=show)
-                last |= {"success_rate": summary.success_rate, "success_ci95": summary.success_ci95,
-                         "eval_episodes": summary.episodes, "eval_seconds": time.perf_counter() - eval_start}
-                if log.wants_video:
-                    log.add_video("eval_video", student_video(model, run_config.env, config.eval_seed),
-                                  last["samples"])
-            save_checkpoint(out, model, optimizer, {"epoch": epoch, "step": step, "train_seconds": train_seconds,
-                                                    "rng": torch.get_rng_state()})
-            log.append(last)
-            if on_epoch is not None:
-                on_epoch(last)
-            if show:
-                tqdm.write(_describe(last, config.epochs))
-            group.barrier()
-    except KeyboardInterrupt:
-        raise KeyboardInterrupt(
-            f"interrupted: the last checkpoint (epoch {epoch}) is in {out}; rerun with --resume to continue."
-        ) from None
-    finally:
-        if log is not None:
-            log.close()
-    if not last:
-        last = last_record(out / METRICS)
-    return TrainResult(run=out, epochs=epoch, steps=step, train_loss=last.get("train_loss", math.nan),
-                       valid_loss=last.get("valid_loss"), success_rate=last.get("success_rate"),
-                       success_ci95=last.get("success_ci95"), eval_episodes=last.get("eval_episodes", 0),
-                       train_seconds=train_seconds)
+
+def _train_epoch(forward, model, optimizer, train_data: DemoDataset, config: TrainConfig, group, autocast,
+                 epoch: int, step: int, schedule_from: int, out: Path, show: bool) -> tuple[list[float], float]:
+    """One epoch's gradient steps; returns each step's loss and the last learning rate."""
+    model.train()
+    # Seeded per epoch, so a resumed run takes the batches an uninterrupted one would (the same on every rank).
+    order = sample_order(train_data, config.sampler, config.window, torch.Generator().manual_seed(config.seed + epoch))
+    shifts = torch.Generator().manual_seed(config.seed + epoch + 7919 * (group.rank + 1))
+    # Each rank takes its contiguous share of each global batch (a last batch too small to share is dropped).
+    batches = [order[i : i + config.batch_size].tensor_split(group.world)[group.rank]
+               for i in range(0, len(order), config.batch_size) if len(order) - i >= group.world]
+    losses: list[float] = []
+    lr = config.lr
+    bar = tqdm(batches, desc=f"epoch {epoch + 1}/{config.epochs}", unit="batch", disable=not show,
+               dynamic_ncols=True, leave=False)
+    for index, indices in enumerate(bar):
+        lr = scheduled_lr(config, epoch + index / len(batches), schedule_from)
+        for param_group in optimizer.param_groups:
+            param_group["lr"] = lr
+        batch = train_data.frame_batch(indices)
+        frames = batch["frames"]
+        if config.augment == "shift":
+            frames = random_shift(frames, batch["frame_episodes"], 4, shifts)
+        with autocast():
+            mean = forward(frames, batch["proprio"], batch.get("touch"), stacks=batch["stacks"])
+        loss = model.loss(mean, batch["action"])
+        if not torch.isfinite(loss):
+            raise TrainingDiverged(
+                f"The loss became {loss.item()} at epoch {epoch + 1}, step {step + index}; the last checkpoint "
+                f"(epoch {epoch}) in {out} is intact. Lower --lr, or check the dataset with `dexvil dataset info`."
+            )
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+        bar.set_postfix(loss=f"{losses[-1]:.3f}")
+    bar.close()
+    return losses, lr
 
 
 def scheduled_lr(config: TrainConfig, epochs_done: float, start: int = 0) -> float:
@@ -262,22 +247,6 @@ def _optional_split(dataset: Path, run_config: RunConfig, device: torch.device) 
                            touch=run_config.env.touch, device=device)
     except DatasetError:
         return None  # fewer than 10 episodes: no validation split
-
-
-def _checked_run_config(out: Path, run: RunConfig, resume: bool) -> RunConfig:
-    """`run` for a new run folder; for a resumed one, the folder's own student (model, env) with `run`'s
-    trainer settings and algorithm options (DAgger's rounds grow, and a DAgger run adopts a BC run's folder)."""
-    if resume:
-        existing = read_run_config(out)
-        if existing.dataset_env_args != run.dataset_env_args:
-            raise CheckpointError(
-                f"{out} was trained on a dataset with {existing.dataset_env_args}, but this one has "
-                f"{run.dataset_env_args}: resume with the run's own dataset, or train a new run."
-            )
-        return replace(existing, train=run.train, algo=run.algo, algo_config=run.algo_config)
-    if (out / "config.json").exists():
-        raise CheckpointError(f"{out} already holds a run: pass --resume to continue it, or choose another --out.")
-    return run
 
 
 def _autocast(device: torch.device, precision: str):

@@ -28,23 +28,20 @@ from tqdm.auto import tqdm
 
 from dexvil.algos import TrainResult, algorithm_options, trainer_options
 from dexvil.algos.configs import RLConfig, VisualRLConfig
+from dexvil.algos.lifecycle import Lifecycle, open_run
 from dexvil.config import (
     EnvConfig,
     ModelConfig,
     PolicyOptions,
     RunConfig,
     compose_run_config,
-    read_run_config,
     task_env_args,
-    write_run_config,
 )
 from dexvil.devices import resolve_device
 from dexvil.errors import DexvilError
-from dexvil.evaluate import evaluate_student, student_video
 from dexvil.memory import keep_freed_memory
-from dexvil.metrics import MetricsLog, clear_metrics
 from dexvil.models import VisuomotorPolicy
-from dexvil.policy import load_training_state, save_checkpoint
+from dexvil.policy import load_training_state
 from dexvil.workers import available_cores
 
 try:
@@ -93,25 +90,22 @@ def train_visual_rl(
     """Train (or resume) PPO on `task`'s shaped reward in `out`; returns the final metrics."""
     options, config, out = options or PolicyOptions(), config or RLConfig(), Path(out)
     device = resolve_device(config.device)
-    run_config = _checked_run_config(out, student_run_config(task, size, options, config), resume)
+    run_config = open_run(out, student_run_config(task, size, options, config), resume, keep_student=False)
     venv = _vec_env(run_config.env, config)
     ppo = _ppo(venv, run_config.model, config, device)
     progress_state = {"epoch": 0, "step": 0, "timesteps": 0, "trajectories": 0, "train_seconds": 0.0,
                       "wall_seconds": 0.0}
     if resume:
         progress_state = _restore(out, ppo, venv)
-    else:
-        clear_metrics(out)
-    write_run_config(out, run_config)  # a resumed run's too: config.json holds the trainer settings it ends with
     venv.seed(config.seed + progress_state["epoch"])
     counter = _EpisodeCounter()
     per_iteration = config.n_steps * config.envs
     last: dict = {}
     bar = tqdm(total=config.timesteps, initial=progress_state["timesteps"], desc=f"PPO {task}", unit="step",
                disable=not progress, dynamic_ncols=True)
-    log = MetricsLog(out, tensorboard=config.tensorboard)
-    try:
-        while progress_state["timesteps"] < config.timesteps and not _out_of_time(progress_state, config):
+    life = Lifecycle(out, run_config, config, unit="PPO iteration", progress=progress)
+    with life.running(lambda: progress_state["epoch"], bar.close, venv.close):
+        while progress_state["timesteps"] < config.timesteps and not life.out_of_time(progress_state["train_seconds"]):
             start = time.perf_counter()
             ppo.learn(per_iteration, callback=counter, reset_num_timesteps=False, progress_bar=False)
             episodes = counter.take()
@@ -125,35 +119,16 @@ def train_visual_rl(
                     "samples": progress_state["timesteps"],
                     "train_loss": ppo.logger.name_to_value.get("train/loss"), "episode_return": _mean([r for r, _ in episodes]),
                     "train_success": _mean([float(s) for _, s in episodes])}
-            final = progress_state["timesteps"] >= config.timesteps or _out_of_time(progress_state, config)
-            if config.eval_episodes and ((config.eval_every and progress_state["epoch"] % config.eval_every == 0)
-                                         or final):
-                summary = evaluate_student(student, run_config.env, config.eval_episodes, config.eval_seed,
-                                           config.eval_workers)
-                last |= {"success_rate": summary.success_rate, "success_ci95": summary.success_ci95,
-                         "eval_episodes": summary.episodes}
-                if log.wants_video:
-                    log.add_video("eval_video", student_video(student, run_config.env, config.eval_seed),
-                                  last["samples"])
+            final = progress_state["timesteps"] >= config.timesteps or life.out_of_time(progress_state["train_seconds"])
+            if life.evaluates(progress_state["epoch"], final):
+                last |= life.evaluate(student, last["samples"])
             progress_state["wall_seconds"] += time.perf_counter() - start
             last["wall_seconds"] = progress_state["wall_seconds"]
-            _save(out, ppo, venv, student, progress_state)
-            log.append(last)
+            life.end_epoch(student, ppo.policy.optimizer, _trainer_state(ppo, venv, progress_state), last)
             bar.update(per_iteration)
             returns = {} if last["episode_return"] is None else {"return": f"{last['episode_return']:.1f}"}
             bar.set_postfix(episodes=progress_state["trajectories"], **returns)
-    except KeyboardInterrupt:
-        raise KeyboardInterrupt(
-            f"interrupted: the last checkpoint (PPO iteration {progress_state['epoch']}) is in {out}; "
-            "rerun with --resume to continue."
-        ) from None
-    finally:
-        bar.close()
-        venv.close()
-        log.close()
-    return TrainResult(run=out, epochs=progress_state["epoch"], steps=progress_state["step"],
-                       train_loss=last.get("train_loss") or float("nan"), valid_loss=None, success_rate=last.get("success_rate"),
-                       success_ci95=last.get("success_ci95"), eval_episodes=last.get("eval_episodes", 0),
+    return life.result(last, epochs=progress_state["epoch"], steps=progress_state["step"],
                        train_seconds=progress_state["train_seconds"], trajectories=progress_state["trajectories"],
                        epoch_name="PPO iterations")
 
@@ -236,29 +211,15 @@ def student_run_config(task: str, size: int, options: PolicyOptions, config: RLC
                               task_env_args(task, size, options.camera), from_dataset=False)
 
 
-def _checked_run_config(out: Path, fresh: RunConfig, resume: bool) -> RunConfig:
-    exists = (out / "config.json").exists()
-    if not resume and exists:
-        raise DexvilError(f"{out} already holds a run: pass --resume to continue it, or choose a new --out.")
-    if resume and not exists:
-        raise DexvilError(f"{out} has no run to resume: drop --resume to start one.")
-    if resume:
-        stored = read_run_config(out)
-        if (stored.model, stored.env) != (fresh.model, fresh.env):
-            raise DexvilError(f"{out} was trained with other model or env options; resume it with its own "
-                              "options, or choose a new --out.")
-    return fresh
-
-
-def _save(out: Path, ppo: PPO, venv: VecNormalize, student: VisuomotorPolicy, progress_state: dict) -> None:
+def _trainer_state(ppo: PPO, venv: VecNormalize, progress_state: dict) -> dict:
+    """What a checkpoint needs beside the student to resume PPO: its networks, the normalisers and the counters."""
     rms = venv.obs_rms.get(_PROPRIO) if venv.norm_obs else None
     normaliser = {"ret_mean": float(venv.ret_rms.mean), "ret_var": float(venv.ret_rms.var),
                   "ret_count": float(venv.ret_rms.count)}
     if rms is not None:
         normaliser |= {"obs_mean": torch.as_tensor(rms.mean), "obs_var": torch.as_tensor(rms.var),
                        "obs_count": float(rms.count)}
-    trainer = {**progress_state, "ppo_policy": ppo.policy.state_dict(), "normaliser": normaliser}
-    save_checkpoint(out, student, ppo.policy.optimizer, trainer)
+    return {**progress_state, "ppo_policy": ppo.policy.state_dict(), "normaliser": normaliser}
 
 
 def _restore(out: Path, ppo: PPO, venv: VecNormalize) -> dict:
@@ -274,10 +235,6 @@ def _restore(out: Path, ppo: PPO, venv: VecNormalize) -> dict:
                                         normaliser["obs_count"])
     ppo.num_timesteps = trainer["timesteps"]
     return trainer
-
-
-def _out_of_time(progress_state: dict, config: RLConfig) -> bool:
-    return bool(config.max_minutes and progress_state["train_seconds"] >= 60 * config.max_minutes)
 
 
 def _mean(values: list[float]) -> float | None:

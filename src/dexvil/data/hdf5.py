@@ -33,7 +33,7 @@ import numpy as np
 from dexvil.choices import Compression
 from dexvil.choices import check as check_choice
 from dexvil.data.episode import Episode
-from dexvil.errors import ConfigError, DexvilError, MissingFileError
+from dexvil.errors import DexvilError, MissingFileError
 from dexvil.registration import env_id
 
 FORMAT_VERSION = 2
