@@ -138,12 +138,12 @@ def test_train_config_repeats_a_run_and_flags_override_it(door_dataset, tmp_path
     assert "is a bc run, not dagger" in capsys.readouterr().err
 
 
-def test_the_old_algo_flag_still_works_with_a_deprecation_notice(door_dataset, tmp_path, capsys):
-    assert main(["train", "--algo", "bc", "--dataset", str(door_dataset), "--out", str(tmp_path / "old"),
-                 "--epochs", "1", "--batch-size", "32"]) == 0
-    err = capsys.readouterr().err
-    assert "--algo is deprecated" in err and "dexvil train bc" in err
-    assert json.loads((tmp_path / "old" / "config.json").read_text())["algo"]["name"] == "bc"
+def test_the_removed_algo_flag_names_the_subcommand_instead(door_dataset, tmp_path, capsys):
+    for argv in (["--algo", "dagger"], ["--algo=dagger"]):
+        assert main(["train", *argv, "--task", "door", "--out", str(tmp_path / "old")]) == 2
+        assert ("dexvil: error: --algo is gone: name the algorithm as the subcommand, `dexvil train dagger …`."
+                in capsys.readouterr().err)
+    assert not (tmp_path / "old").exists()
 
 
 def test_each_algorithm_shows_only_its_own_flags(capsys):

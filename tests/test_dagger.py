@@ -126,7 +126,7 @@ def test_the_cosine_schedule_decays_to_zero_within_each_round(tmp_path):
 
 def test_init_dataset_is_round_zero(door_dataset, tmp_path, capsys):
     out = tmp_path / "from_bc"
-    assert main(["train", "--algo", "dagger", "--task", "door", "--init-dataset", str(door_dataset), "--out", str(out),
+    assert main(["train", "dagger", "--task", "door", "--init-dataset", str(door_dataset), "--out", str(out),
                  "--rounds", "2", "--episodes-per-round", "1", "--epochs-per-round", "1", "--batch-size", "64",
                  "--eval-episodes", "1", "--workers", "1", "--camera", "fixed"]) == 0
     assert "2 rounds, 4 trajectories" in capsys.readouterr().out
@@ -135,10 +135,10 @@ def test_init_dataset_is_round_zero(door_dataset, tmp_path, capsys):
         added = file["data/demo_3"]
         assert added.attrs["seed"] == 3 and added.attrs["beta"] == pytest.approx(0.2)
         assert added["obs/fixed_image"].shape == (200, 32, 32, 3), "new rounds record every camera of the dataset"
-    assert main(["train", "--algo", "dagger", "--task", "door", "--init-dataset", str(door_dataset), "--camera",
+    assert main(["train", "dagger", "--task", "door", "--init-dataset", str(door_dataset), "--camera",
                  "close", "--out", str(tmp_path / "other")]) == 2
     assert "The dataset has no 'close' images: it holds vil_camera, fixed" in capsys.readouterr().err
-    assert main(["train", "--algo", "dagger", "--out", str(out)]) == 2
+    assert main(["train", "dagger", "--out", str(out)]) == 2
     assert "dexvil train dagger: --task is required" in capsys.readouterr().err
 
 

@@ -215,8 +215,9 @@ def test_mirror_downloads_each_published_file_once_and_checks_it(tmp_path, exper
 
     published = tmp_path / "published"
     shutil.copytree(experts_dir, published)
-    entries = [dataclasses.replace(e, url=(published / e.relpath).as_uri()) for e in MANIFEST]
-    monkeypatch.setattr(store, "MANIFEST", entries)  # the public URLs, served from this folder
+    for name, spec in list(TASKS.items()):  # the public URLs, served from this folder
+        sources = tuple(dataclasses.replace(e, url=(published / e.relpath).as_uri()) for e in spec.experts)
+        monkeypatch.setitem(TASKS, name, dataclasses.replace(spec, experts=sources))
     mirror = mirror_experts(tmp_path / "mirror")
     for entry in MANIFEST:
         assert (mirror / entry.relpath).read_bytes() == (experts_dir / entry.relpath).read_bytes()

@@ -12,7 +12,7 @@ from dexvil.cli import main
 from dexvil.data.hdf5 import DemoWriter, image_key, open_hdf5, read_env_args, split_demos
 from dexvil.env import VisualHandEnv
 from dexvil.export import lerobot
-from dexvil.export.lerobot import TASK_TEXT, ExportError, export_lerobot, image_feature
+from dexvil.export.lerobot import ExportError, export_lerobot, image_feature
 from dexvil.tasks import TASKS
 
 CAMERAS = ("vil_camera", "fixed")
@@ -87,12 +87,12 @@ def test_metadata_is_consistent(exported, stored):
     assert [row["dexvil/demo"] for row in episodes] == ["demo_0", "demo_1", "demo_2"]
     assert [(row["dataset_from_index"], row["dataset_to_index"], row["length"]) for row in episodes] == [
         (0, 200, 200), (200, 400, 200), (400, 600, 200)]
-    assert all(row["tasks"] == [TASK_TEXT["door"]] for row in episodes)
+    assert all(row["tasks"] == [TASKS["door"].description] for row in episodes)
     assert np.allclose(episodes[1]["stats/action/mean"], stored["actions"][1].mean(0))
     tasks = pq.read_table(meta / "tasks.parquet")
-    assert tasks.to_pylist() == [{"task": TASK_TEXT["door"], "task_index": 0}]
+    assert tasks.to_pylist() == [{"task": TASKS["door"].description, "task_index": 0}]
     assert tasks.schema.pandas_metadata["index_columns"] == ["task"], "pandas reads the task strings as the index"
-    assert set(TASK_TEXT) == set(TASKS)
+    assert all(spec.description for spec in TASKS.values())
 
     stats = json.loads((meta / "stats.json").read_text())
     assert set(stats) == set(features)

@@ -7,6 +7,7 @@ paths (the CLI's generated `train` subcommand, config.json, the checkpoint loade
 from __future__ import annotations
 
 import json
+import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, ClassVar
@@ -22,6 +23,7 @@ from dexvil.config import register_model, write_run_config
 from dexvil.data.hdf5 import completed_demos, open_hdf5
 from dexvil.encoders import register_encoder
 from dexvil.policy import load_model, save_checkpoint
+from dexvil.tasks import TASKS, register_task
 
 
 # ------------------------------------------------------------- a toy algorithm and model type
@@ -134,3 +136,36 @@ def test_a_toy_encoder_trains_with_bc_and_its_run_reloads(door_dataset, tmp_path
 def test_an_encoder_option_given_to_another_encoder_is_refused(door_dataset, tmp_path, capsys):
     assert main(["train", "bc", "--dataset", str(door_dataset), "--out", str(tmp_path / "r"), "--width", "3"]) == 2
     assert "--width is not an option of the flatten encoder" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------- a task from outside
+def test_a_task_registered_outside_the_package_collects_trains_evaluates_and_exports(tmp_path, monkeypatch, request,
+                                                                                     session_cache, capsys):
+    """tests/toy_task.py registers `door-quick`; worker processes import it through $DEXVIL_PLUGINS."""
+    pytest.importorskip("pyarrow")
+    import pyarrow.parquet as pq
+
+    monkeypatch.setenv("DEXVIL_PLUGINS", "toy_task")
+    import toy_task  # noqa: F401  (this process registers it as a user's script would)
+
+    request.addfinalizer(lambda: (TASKS.pop("door-quick"), sys.modules.pop("toy_task")))  # the four tasks again
+
+    data, run, export = tmp_path / "quick.hdf5", tmp_path / "bc", tmp_path / "lerobot"
+    assert main(["collect", "--task", "door-quick", "--episodes", "2", "--size", "32", "--workers", "2",
+                 "--out", str(data)]) == 0
+    with open_hdf5(data) as file:
+        assert [file[f"data/{demo}/actions"].shape[0] for demo in completed_demos(file)] == [60, 60], "its horizon"
+    assert main(["train", "bc", "--dataset", str(data), "--out", str(run), "--epochs", "1", "--batch-size", "32",
+                 "--window", "8", "--eval-episodes", "1", "--workers", "2"]) == 0
+    capsys.readouterr()
+    assert main(["eval", str(run), "--episodes", "2", "--workers", "2", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["task"] == "door-quick" and [e["length"] for e in report["per_episode"]] == [60, 60]
+    assert main(["dataset", "export", str(data), "--format", "lerobot", "--out", str(export)]) == 0
+    tasks = pq.read_table(export / "meta" / "tasks.parquet").to_pylist()
+    assert tasks == [{"task": "Open the door within 60 steps.", "task_index": 0}]
+
+
+def test_a_task_name_is_registered_once():
+    with pytest.raises(ValueError, match="A task named 'door' is already registered: choose another name."):
+        register_task(TASKS["door"])

@@ -11,12 +11,12 @@ import pytest
 import dexvil
 import dexvil.env  # registers gymnasium-robotics' envs
 from dexvil.experts import load_expert
-from dexvil.rewards import SHAPED_REWARDS, ShapedReward
+from dexvil.rewards import ShapedReward, shaped_reward
 
 PALM_TO = {"door": ("site", "S_handle"), "hammer": ("body", "Object"), "pen": None, "relocate": ("body", "Object")}
 
 
-@pytest.mark.parametrize("task", list(SHAPED_REWARDS))
+@pytest.mark.parametrize("task", ["door", "hammer", "pen", "relocate"])
 def test_v0_reward_against_gymnasium_robotics_dense_v1(task):
     spec = dexvil.get_task(task)
     dense = gymnasium.make(spec.env_id.replace("Sparse-", "-"), disable_env_checker=True).unwrapped
@@ -26,7 +26,7 @@ def test_v0_reward_against_gymnasium_robotics_dense_v1(task):
     rewards = []
     for _ in range(spec.horizon):
         state, v1, *_ = dense.step(expert.act({"state": state}))
-        v0 = SHAPED_REWARDS[task](model, data)
+        v0 = shaped_reward(task)(model, data)
         if PALM_TO[task] is None:
             bug = 0.0
         else:
@@ -43,4 +43,4 @@ def test_wrapper_returns_the_shaped_reward():
     env.reset(seed=0)
     _, reward, *_ = env.step(env.action_space.sample() * 0)
     sim = env.unwrapped
-    assert reward == SHAPED_REWARDS["relocate"](sim.model, sim.data) and reward < 0
+    assert reward == shaped_reward("relocate")(sim.model, sim.data) and reward < 0

@@ -12,7 +12,7 @@ import pytest
 
 import dexvil
 import dexvil.env  # registers gymnasium-robotics' envs
-from dexvil.rewards import SHAPED_REWARDS, ShapedReward, door_reward, pen_reward, relocate_reward
+from dexvil.rewards import ShapedReward, shaped_reward, door_reward, pen_reward, relocate_reward
 
 PALM_TO = {"door": ("site", "S_handle"), "hammer": ("body", "Object"), "relocate": ("body", "Object")}
 
@@ -144,7 +144,7 @@ def test_relocate_reward_of_a_resting_and_of_a_lifted_ball():
     env.close()
 
 
-@pytest.mark.parametrize("task", list(SHAPED_REWARDS))
+@pytest.mark.parametrize("task", ["door", "hammer", "pen", "relocate"])
 @pytest.mark.parametrize("actions", ["zero", "random"])
 def test_v0_against_v1_off_the_expert_path(task, actions):
     """v1 − v0 is the sign bug's 0.2·palm distance (0 for pen) on states of zero or random actions."""
@@ -161,11 +161,11 @@ def test_v0_against_v1_off_the_expert_path(task, actions):
             kind, name = PALM_TO[task]
             other = _site(model, data, name) if kind == "site" else _body(model, data, name)
             bug = 0.2 * np.linalg.norm(_site(model, data, "S_grasp") - other)
-        assert v1 - SHAPED_REWARDS[task](model, data) == pytest.approx(bug, abs=1e-6)
+        assert v1 - shaped_reward(task)(model, data) == pytest.approx(bug, abs=1e-6)
     dense.close()
 
 
-@pytest.mark.parametrize("task", list(SHAPED_REWARDS))
+@pytest.mark.parametrize("task", ["door", "hammer", "pen", "relocate"])
 def test_wrapper_passes_everything_but_the_reward_through(task):
     env = ShapedReward(dexvil.make_env(task, camera=None, horizon=3))
     plain = dexvil.make_env(task, camera=None, horizon=3)
@@ -176,7 +176,7 @@ def test_wrapper_passes_everything_but_the_reward_through(task):
         obs, reward, terminated, truncated, info = env.step(action)
         expected, _, *flags, expected_info = plain.step(action)
         sim = env.unwrapped
-        assert reward == SHAPED_REWARDS[task](sim.model, sim.data)
+        assert reward == shaped_reward(task)(sim.model, sim.data)
         assert (terminated, truncated) == tuple(flags) and truncated == (step == 2)
         np.testing.assert_array_equal(obs["proprio"], expected["proprio"])
         assert info["success"] == expected_info["success"]

@@ -77,7 +77,7 @@ def test_resume_continues_from_the_checkpoint(rl_run, tmp_path):
 
 def test_cli_visual_rl_then_eval(tmp_path, capsys):
     out = tmp_path / "cli_rl"
-    assert main(["train", "--algo", "visual-rl", "--task", "door", "--size", "32", "--timesteps", "64",
+    assert main(["train", "visual-rl", "--task", "door", "--size", "32", "--timesteps", "64",
                  "--envs", "2", "--n-steps", "32", "--batch-size", "32", "--ppo-epochs", "1", "--eval-episodes", "1",
                  "--out", str(out)]) == 0
     assert "held-out success" in capsys.readouterr().out

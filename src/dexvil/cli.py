@@ -18,7 +18,7 @@ from dexvil.choices import Compression, GLBackend, Quality, names
 from dexvil.cli_args import worker_count
 from dexvil.cli_train import add_train_parser, config_defaults, named_algorithm
 from dexvil.errors import ConfigError, DexvilError
-from dexvil.experts.manifest import DEFAULT_VARIANT, VARIANTS
+from dexvil.experts.manifest import DEFAULT_VARIANT, expert_variants
 from dexvil.interrupts import interrupts_kept
 from dexvil.tasks import TASKS
 from dexvil.workers import EXECUTOR_VARIABLE, EXECUTORS, available_cores
@@ -80,10 +80,10 @@ def _tasks(args: argparse.Namespace) -> int:
 
 
 def _experts_list(args: argparse.Namespace) -> int:
-    from dexvil.experts import MANIFEST, cache_dir, expert_path
+    from dexvil.experts import cache_dir, expert_files, expert_path
 
     print(f"cache: {cache_dir() / 'experts'}")
-    for entry in MANIFEST:
+    for entry in expert_files():
         cached = "cached" if expert_path(entry.task, entry.variant).is_file() else "-"
         print(f"{entry.variant:<12} {entry.task:<9} {cached:<7} {entry.sha256[:16]}…  {entry.url}")
     return 0
@@ -471,7 +471,7 @@ def _workers_argument(parser: argparse.ArgumentParser, text: str) -> None:
 
 def _variant_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--variant", default=DEFAULT_VARIANT, choices=VARIANTS,
+        "--variant", default=DEFAULT_VARIANT, choices=expert_variants(),
         help="hand_dapg: DAPG's policies (default); hand_vil: the same weights from hand_vil; "
         "hand_vil_cp: hand_vil's other checkpoints",
     )

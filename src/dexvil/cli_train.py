@@ -1,14 +1,13 @@
 """`dexvil train ALGORITHM`: one subcommand per registered algorithm, its flags built from its dataclasses.
 
-`--config RUN` makes a stored run's settings the defaults; the deprecated `--algo NAME` spelling and a
-missing algorithm (bc, as before) are rewritten to `train NAME` before parsing.
+`--config RUN` makes a stored run's settings the defaults; a missing algorithm (--config's run's, else bc) is
+written in as `train NAME` before parsing; the removed `--algo NAME` spelling gets a sentence naming the new one.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import sys
 from pathlib import Path
 
 from dexvil.errors import ConfigError
@@ -17,10 +16,7 @@ _GLOBAL_VALUES = ("--gl", "--executor", "--ray-address")
 
 
 def named_algorithm(argv: list[str]) -> list[str]:
-    """`train --algo NAME …` (deprecated) or `train …` without an algorithm, as `train NAME …`.
-
-    Without one, the algorithm is --config's run's, else bc (the old default).
-    """
+    """`train …` without an algorithm, as `train NAME …`: --config's run's algorithm, else bc."""
     position = 0
     while position < len(argv) and argv[position].startswith("-"):
         position += 2 if argv[position] in _GLOBAL_VALUES else 1
@@ -29,17 +25,10 @@ def named_algorithm(argv: list[str]) -> list[str]:
     head, rest = argv[: position + 1], argv[position + 1 :]
     if rest and not rest[0].startswith("-"):
         return argv  # `train NAME …`
-    if any(arg == "--algo" or arg.startswith("--algo=") for arg in rest):
-        value = next((arg.split("=", 1)[1] for arg in rest if arg.startswith("--algo=")), None)
-        if value is None:
-            index = rest.index("--algo")
-            value = rest[index + 1] if index + 1 < len(rest) else ""
-            rest = rest[:index] + rest[index + 2 :]
-        else:
-            rest = [arg for arg in rest if not arg.startswith("--algo=")]
-        print(f"dexvil: --algo is deprecated and will be removed in the next release: write `dexvil train {value} …`.",
-              file=sys.stderr)
-        return [*head, value, *rest]
+    for index, arg in enumerate(rest):
+        if arg == "--algo" or arg.startswith("--algo="):
+            value = arg.partition("=")[2] or (rest[index + 1] if index + 1 < len(rest) else "NAME")
+            raise ConfigError(f"--algo is gone: name the algorithm as the subcommand, `dexvil train {value} …`.")
     if rest and rest[0] in ("-h", "--help"):
         return argv
     config = next((rest[i + 1] for i, arg in enumerate(rest[:-1]) if arg == "--config"), None)

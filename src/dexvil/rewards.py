@@ -13,7 +13,9 @@ import gymnasium
 import mujoco
 import numpy as np
 
-from dexvil.tasks import PALM_SITE
+from dexvil.errors import ConfigError
+from dexvil.registry import resolve
+from dexvil.tasks import PALM_SITE, get_task
 
 RewardFunction = Callable[[mujoco.MjModel, mujoco.MjData], float]
 
@@ -69,9 +71,13 @@ def relocate_reward(model: mujoco.MjModel, data: mujoco.MjData) -> float:
     return float(reward)
 
 
-SHAPED_REWARDS: dict[str, RewardFunction] = {
-    "door": door_reward, "hammer": hammer_reward, "pen": pen_reward, "relocate": relocate_reward,
-}
+def shaped_reward(task: str) -> RewardFunction:
+    """The shaped reward of `task`, as its `TaskSpec.shaped_reward` names it; a clear error where it has none."""
+    spec = get_task(task)
+    if spec.shaped_reward is None:
+        raise ConfigError(f"The {task} task has no shaped reward (TaskSpec.shaped_reward), which visual RL "
+                          "maximises: give it one, or train it by imitation.")
+    return resolve(spec.shaped_reward)
 
 
 class ShapedReward(gymnasium.Wrapper):
@@ -83,7 +89,7 @@ class ShapedReward(gymnasium.Wrapper):
 
     def __init__(self, env: gymnasium.Env) -> None:
         super().__init__(env)
-        self._reward = SHAPED_REWARDS[env.unwrapped.task.name]
+        self._reward = shaped_reward(env.unwrapped.task.name)
 
     def step(self, action):
         obs, _, terminated, truncated, info = self.env.step(action)

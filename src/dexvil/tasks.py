@@ -1,10 +1,20 @@
-"""The four Adroit hand tasks, as data."""
+"""The tasks, as data: one `TaskSpec` each, holding everything dexvil knows of it (its gymnasium id, horizon,
+success rule, touch sensors, cameras, experts, shaped reward and description), found by name in `TASKS`.
+
+A new task is a module with its `TaskSpec` and one `register_task(spec)` line. Worker processes, which start
+fresh, import the modules named in $DEXVIL_PLUGINS (comma-separated) when they meet a name they do not know.
+"""
 
 from __future__ import annotations
 
+import importlib
+import os
 from dataclasses import dataclass
 
 from dexvil.errors import ConfigError
+
+PLUGINS_VARIABLE = "DEXVIL_PLUGINS"
+"""Modules to import for registrations made outside dexvil (tasks, algorithms, encoders, model types)."""
 
 TOUCH_SENSOR_PREFIX = "ST_Tch_"
 PALM_SITE = "S_grasp"
@@ -45,6 +55,18 @@ class SeeThroughCamera:
     hidden_bodies: tuple[str, ...]
 
 
+@dataclass(frozen=True)
+class ExpertSource:
+    """One published expert file of a task: its variant, where it lives and its sha256."""
+
+    variant: str
+    relpath: str
+    """Path under a mirror laid out like the published repositories (used with --source)."""
+    url: str
+    """Public URL at the pinned commit."""
+    sha256: str
+
+
 CLOSE_CAMERA = "close"
 """An added camera nearer the workspace than `vil_camera` (objects ~1.7× larger); a documented non-paper option."""
 
@@ -73,6 +95,12 @@ class TaskSpec:
     """Model parameters drawn at reset, stored with qpos/qvel in a sim state."""
     added_cameras: tuple[tuple[str, FreeCamera | SeeThroughCamera], ...] = ()
     """Cameras that are not in the XML (names also listed in `cameras`)."""
+    experts: tuple[ExpertSource, ...] = ()
+    """The published compact-state experts of the task (`dexvil experts fetch`)."""
+    shaped_reward: str | None = None
+    """"module:function" of the dense reward visual RL maximises: f(model, data) -> float."""
+    description: str = ""
+    """One sentence of what the task asks (LeRobot's task text)."""
 
     def added_camera(self, name: str) -> FreeCamera | SeeThroughCamera | None:
         """The added camera called `name`, or None for one of the XML's."""
@@ -97,70 +125,124 @@ def _touch(first: int) -> tuple[int, ...]:
     return tuple(range(first, first + 21))
 
 
-TASKS: dict[str, TaskSpec] = {
-    spec.name: spec
-    for spec in (
-        TaskSpec(
-            name="door",
-            env_id="AdroitHandDoorSparse-v1",
-            horizon=200,
-            success_steps=25,
-            cameras=("vil_camera", "fixed"),
-            robot_dof=28,
-            touch_sensors=_touch(20),
-            state_dim=39,
-            action_dim=28,
-            randomised=(ModelField("body", "frame", "pos"),),
-        ),
-        TaskSpec(
-            name="hammer",
-            env_id="AdroitHandHammerSparse-v1",
-            horizon=200,
-            success_steps=25,
-            cameras=("vil_camera", "fixed"),
-            robot_dof=26,
-            touch_sensors=_touch(21),
-            state_dim=46,
-            action_dim=26,
-            randomised=(ModelField("body", "nail_board", "pos"),),
-        ),
-        TaskSpec(
-            name="pen",
-            env_id="AdroitHandPenSparse-v1",
-            horizon=100,
-            success_steps=20,
-            cameras=("vil_camera", "fixed", "view_1", "view_2", "view_3", "view_4", "view_5",
-                     "view_3_no_table", "view_5_no_table"),
-            robot_dof=24,
-            touch_sensors=_touch(20),
-            state_dim=45,
-            action_dim=24,
-            randomised=(ModelField("body", "target", "quat"),),
-            # view_3 and view_5 sit below the opaque table top and see only its underside (mujoco 4, shipped XML).
-            added_cameras=tuple((f"{view}_no_table", SeeThroughCamera(view, ("table",))) for view in ("view_3", "view_5")),
-        ),
-        TaskSpec(
-            name="relocate",
-            env_id="AdroitHandRelocateSparse-v1",
-            horizon=200,
-            success_steps=25,
-            cameras=("vil_camera", "fixed", CLOSE_CAMERA),
-            robot_dof=30,
-            touch_sensors=_touch(20),
-            state_dim=39,
-            action_dim=30,
-            randomised=(ModelField("body", "Object", "pos"), ModelField("site", "target", "pos")),
-            # Looks down at the ball's and target's ranges from half vil_camera's distance, steeper.
-            added_cameras=((CLOSE_CAMERA, FreeCamera(lookat=(0.0, 0.08, 0.12), distance=1.0, azimuth=90.0,
-                                                     elevation=-60.0)),),
-        ),
-    )
-}
+_DAPG = "https://raw.githubusercontent.com/aravindr93/hand_dapg/9a1de23df6574e1b94e1da742e3326eb1f61c013/dapg/policies"
+_VIL = "https://raw.githubusercontent.com/Divye02/hand_vil/d558764ca3fb3fb4432c555fb03af5ce92eeaa67/expert_policies"
+
+
+def _experts(task: str, dapg: str, vil: str, vil_cp: str) -> tuple[ExpertSource, ...]:
+    """A task's three published experts: hand_dapg's `<task>-v0.pickle`, hand_vil's `<task>.pickle` and
+    `<task>.pickle_cp`, with their sha256."""
+    return (ExpertSource("hand_dapg", f"hand_dapg/{task}-v0.pickle", f"{_DAPG}/{task}-v0.pickle", dapg),
+            ExpertSource("hand_vil", f"hand_vil/{task}.pickle", f"{_VIL}/{task}.pickle", vil),
+            ExpertSource("hand_vil_cp", f"hand_vil/{task}.pickle_cp", f"{_VIL}/{task}.pickle_cp", vil_cp))
+
+
+TASKS: dict[str, TaskSpec] = {}
+"""Every registered task, by name (`register_task`)."""
+
+
+def register_task(spec: TaskSpec) -> TaskSpec:
+    """Make `spec` a task of every command, sweep and worker (and a gymnasium id, `dexvil/<Name>-v0`)."""
+    if spec.name in TASKS:
+        raise ConfigError(f"A task named {spec.name!r} is already registered: choose another name.")
+    TASKS[spec.name] = spec
+    from dexvil.registration import register_envs
+
+    register_envs()
+    return spec
 
 
 def get_task(name: str) -> TaskSpec:
-    """The spec of task `name`; a clear error for an unknown one."""
+    """The spec of task `name` (importing $DEXVIL_PLUGINS first if it is not registered); a clear error for an
+    unknown one."""
+    if name not in TASKS:
+        load_plugins()
     try:
         return TASKS[name]
     except KeyError:
         raise ConfigError(f"Unknown task {name!r}: choose one of {', '.join(TASKS)}.") from None
+
+
+def load_plugins() -> None:
+    """Import the modules named in $DEXVIL_PLUGINS (their registrations run at import; once each)."""
+    for module in filter(None, (name.strip() for name in os.environ.get(PLUGINS_VARIABLE, "").split(","))):
+        importlib.import_module(module)
+
+
+for _spec in (
+    TaskSpec(
+        name="door",
+        env_id="AdroitHandDoorSparse-v1",
+        horizon=200,
+        success_steps=25,
+        cameras=("vil_camera", "fixed"),
+        robot_dof=28,
+        touch_sensors=_touch(20),
+        state_dim=39,
+        action_dim=28,
+        randomised=(ModelField("body", "frame", "pos"),),
+        experts=_experts("door", "288dd2131b905e40852d9eb032595bb9b3aa90b0502e9341e6b0e128b803478f",
+                         "4936ce21b13fab17c0d31d66cc49747e2642a1d9f1ccc0f724458bcd9eaeb1a5",
+                         "6d1398b81aadf8adf593a9e07abf3fb9f9a185d8a34fa9881a9ad9468f3b844b"),
+        shaped_reward="dexvil.rewards:door_reward",
+        description="Unlatch the door by turning its handle, then swing it open.",
+    ),
+    TaskSpec(
+        name="hammer",
+        env_id="AdroitHandHammerSparse-v1",
+        horizon=200,
+        success_steps=25,
+        cameras=("vil_camera", "fixed"),
+        robot_dof=26,
+        touch_sensors=_touch(21),
+        state_dim=46,
+        action_dim=26,
+        randomised=(ModelField("body", "nail_board", "pos"),),
+        experts=_experts("hammer", "14c6b603af09acf87247f8b45d58f9671790d8e4ca0c48c8db5e1f7c98126ef4",
+                         "9591718411a834e88f742e5f9dcda38ee6ef68889880f19dc20fd02b580bc68a",
+                         "9591718411a834e88f742e5f9dcda38ee6ef68889880f19dc20fd02b580bc68a"),
+        shaped_reward="dexvil.rewards:hammer_reward",
+        description="Pick up the hammer and drive the nail into the board.",
+    ),
+    TaskSpec(
+        name="pen",
+        env_id="AdroitHandPenSparse-v1",
+        horizon=100,
+        success_steps=20,
+        cameras=("vil_camera", "fixed", "view_1", "view_2", "view_3", "view_4", "view_5",
+                 "view_3_no_table", "view_5_no_table"),
+        robot_dof=24,
+        touch_sensors=_touch(20),
+        state_dim=45,
+        action_dim=24,
+        randomised=(ModelField("body", "target", "quat"),),
+        # view_3 and view_5 sit below the opaque table top and see only its underside (mujoco 4, shipped XML).
+        added_cameras=tuple((f"{view}_no_table", SeeThroughCamera(view, ("table",))) for view in ("view_3", "view_5")),
+        experts=_experts("pen", "061dba4907a76b83139ae5a8d0809faa9774dd028d12ce869036b620bd728740",
+                         "17a5c7c360745173f1dbaafc9e25e380902b436fbbf5dd75df347ca011fdb4cd",
+                         "828861b34b66070197040f75d7a551846fbe68834d7aefa15fd1d6d95a5211fc"),
+        shaped_reward="dexvil.rewards:pen_reward",
+        description="Rotate the pen in the hand until it matches the target orientation.",
+    ),
+    TaskSpec(
+        name="relocate",
+        env_id="AdroitHandRelocateSparse-v1",
+        horizon=200,
+        success_steps=25,
+        cameras=("vil_camera", "fixed", CLOSE_CAMERA),
+        robot_dof=30,
+        touch_sensors=_touch(20),
+        state_dim=39,
+        action_dim=30,
+        randomised=(ModelField("body", "Object", "pos"), ModelField("site", "target", "pos")),
+        # Looks down at the ball's and target's ranges from half vil_camera's distance, steeper.
+        added_cameras=((CLOSE_CAMERA, FreeCamera(lookat=(0.0, 0.08, 0.12), distance=1.0, azimuth=90.0,
+                                                 elevation=-60.0)),),
+        experts=_experts("relocate", "41432c3125c97a8eb101d5d482f062b1f9bb72239a3abccae7428ef0e66413fc",
+                         "a74c0540cefa2fe6a2788ce3ecf8d440236f38c7242c98a80334dafc914d8124",
+                         "0a577165c122852af033192a4e693bb2a6f4d237d797a67ef8684bb297b29466"),
+        shaped_reward="dexvil.rewards:relocate_reward",
+        description="Pick up the ball and carry it to the target position.",
+    ),
+):
+    TASKS[_spec.name] = _spec  # registration.py gives the built-ins their gymnasium ids when dexvil is imported

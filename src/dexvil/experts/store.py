@@ -16,7 +16,7 @@ import urllib.request
 from pathlib import Path
 
 from dexvil.errors import ConfigError, DexvilError, MissingFileError
-from dexvil.experts.manifest import DEFAULT_VARIANT, MANIFEST, ExpertFile, entries_with_sha256, manifest_entry
+from dexvil.experts.manifest import DEFAULT_VARIANT, ExpertFile, entries_with_sha256, expert_files, manifest_entry
 from dexvil.experts.pickle_reader import read_mjrl_policy
 from dexvil.experts.policy import ChecksumError, ExpertPolicy, sha256_bytes
 from dexvil.tasks import get_task
@@ -66,7 +66,7 @@ def mirror_experts(folder: Path) -> Path:
     Files already there with the right sha256 are kept, so a second call reads nothing.
     """
     folder = Path(folder)
-    for entry in MANIFEST:
+    for entry in expert_files():
         target = folder / entry.relpath
         if target.is_file() and sha256_bytes(target.read_bytes()) == entry.sha256:
             continue
@@ -133,7 +133,7 @@ def source_location(entry: ExpertFile, source: str | None = None) -> str:
 
 
 def _task_entries(task: str) -> list[ExpertFile]:
-    return [entry for entry in MANIFEST if entry.task == task]
+    return [entry for entry in expert_files() if entry.task == task]
 
 
 def _read_verified(entry: ExpertFile, origin: str) -> bytes:

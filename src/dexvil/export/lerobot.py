@@ -58,14 +58,12 @@ QUANTILES = {"q01": 0.01, "q10": 0.10, "q50": 0.50, "q90": 0.90, "q99": 0.99}
 PIX_FMT = "yuv444p"
 CRF = 0
 GOP = 2
-TASK_TEXT = {
-    "door": "Unlatch the door by turning its handle, then swing it open.",
-    "hammer": "Pick up the hammer and drive the nail into the board.",
-    "pen": "Rotate the pen in the hand until it matches the target orientation.",
-    "relocate": "Pick up the ball and carry it to the target position.",
-}
-"""The natural-language task of each dexvil task: LeRobot's task string."""
 _ARROW_TYPES = {"float32": "float32", "int64": "int64", "bool": "bool_"}
+
+
+def task_text(spec: TaskSpec) -> str:
+    """LeRobot's natural-language task string of a dexvil task: its description, else its name."""
+    return spec.description or spec.name
 
 
 class ExportError(DexvilError):
@@ -121,7 +119,7 @@ def export_lerobot(
         features = _features(names, env_args["size"], cameras, fps)
         partial = out.with_name(f"{out.name}.partial-{os.getpid()}")
         try:
-            writer = _Writer(partial, features, fps, TASK_TEXT[spec.name], cameras, data_file_mb, video_file_mb)
+            writer = _Writer(partial, features, fps, task_text(spec), cameras, data_file_mb, video_file_mb)
             try:
                 with tqdm(demos, desc="export", unit="ep", disable=not progress, dynamic_ncols=True) as bar:
                     for index, name in enumerate(bar):
