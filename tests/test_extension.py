@@ -23,7 +23,8 @@ from dexvil.config import register_model, write_run_config
 from dexvil.data.hdf5 import completed_demos, open_hdf5
 from dexvil.encoders import register_encoder
 from dexvil.policy import load_model, save_checkpoint
-from dexvil.tasks import TASKS, register_task
+from dexvil.registration import register_task
+from dexvil.tasks import TASKS
 
 
 # ------------------------------------------------------------- a toy algorithm and model type

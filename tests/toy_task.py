@@ -5,7 +5,8 @@ One file and one registration line. Worker processes import it through $DEXVIL_P
 
 from dataclasses import replace
 
-from dexvil.tasks import TASKS, register_task
+from dexvil.registration import register_task
+from dexvil.tasks import TASKS
 
 DOOR_QUICK = register_task(replace(TASKS["door"], name="door-quick", horizon=60,
                                    description="Open the door within 60 steps."))

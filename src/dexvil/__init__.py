@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from dexvil.registration import register_envs
+from dexvil.registration import register_envs, register_task
 from dexvil.render import choose_gl_backend, draw_on_calling_thread
 
 # MuJoCo reads MUJOCO_GL when first imported, Mesa LP_NUM_THREADS: set both before anything imports them.
@@ -36,6 +36,7 @@ __all__ = [
     "get_task",
     "load_expert",
     "make_env",
+    "register_task",
 ]
 
 if TYPE_CHECKING:

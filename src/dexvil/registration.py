@@ -1,4 +1,4 @@
-"""Gymnasium ids for dexvil's visual envs, registered by `import dexvil`.
+"""Registering tasks: a task's spec in `dexvil.tasks.TASKS` and its gymnasium id, the built-ins' by `import dexvil`.
 
     gymnasium.make("dexvil/Relocate-v0", camera="vil_camera", size=128, frames=3, touch="binary",
                    proprio=True, quality="fast")
@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import gymnasium
 
-from dexvil.tasks import TASKS
+from dexvil.errors import ConfigError
+from dexvil.tasks import TASKS, TaskSpec
 
 NAMESPACE = "dexvil"
 
@@ -21,6 +22,15 @@ NAMESPACE = "dexvil"
 def env_id(task: str) -> str:
     """The gymnasium id of a task: door → dexvil/Door-v0."""
     return f"{NAMESPACE}/{task.capitalize()}-v0"
+
+
+def register_task(spec: TaskSpec) -> TaskSpec:
+    """Make `spec` a task of every command, sweep and worker, with the gymnasium id `dexvil/<Name>-v0`."""
+    if spec.name in TASKS:
+        raise ConfigError(f"A task named {spec.name!r} is already registered: choose another name.")
+    TASKS[spec.name] = spec
+    register_envs()
+    return spec
 
 
 def register_envs() -> None:

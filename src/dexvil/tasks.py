@@ -1,7 +1,7 @@
 """The tasks, as data: one `TaskSpec` each, holding everything dexvil knows of it (its gymnasium id, horizon,
 success rule, touch sensors, cameras, experts, shaped reward and description), found by name in `TASKS`.
 
-A new task is a module with its `TaskSpec` and one `register_task(spec)` line. Worker processes, which start
+A new task is a module with its `TaskSpec` and one `dexvil.registration.register_task(spec)` line. Worker processes, which start
 fresh, import the modules named in $DEXVIL_PLUGINS (comma-separated) when they meet a name they do not know.
 """
 
@@ -138,18 +138,7 @@ def _experts(task: str, dapg: str, vil: str, vil_cp: str) -> tuple[ExpertSource,
 
 
 TASKS: dict[str, TaskSpec] = {}
-"""Every registered task, by name (`register_task`)."""
-
-
-def register_task(spec: TaskSpec) -> TaskSpec:
-    """Make `spec` a task of every command, sweep and worker (and a gymnasium id, `dexvil/<Name>-v0`)."""
-    if spec.name in TASKS:
-        raise ConfigError(f"A task named {spec.name!r} is already registered: choose another name.")
-    TASKS[spec.name] = spec
-    from dexvil.registration import register_envs
-
-    register_envs()
-    return spec
+"""Every registered task, by name (`dexvil.registration.register_task` adds one)."""
 
 
 def get_task(name: str) -> TaskSpec:
