@@ -15,6 +15,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from dexvil.choices import Compression, GLBackend, Quality, names
+from dexvil.shifts import FACTORS, LEVELS, parse_factors
 from dexvil.cli_args import worker_count
 from dexvil.cli_train import add_train_parser, config_defaults, named_algorithm
 from dexvil.errors import ConfigError, DexvilError
@@ -261,20 +262,26 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from dexvil.evaluate import evaluate_run, record_video
     from dexvil.policy import StudentPolicy, read_run_config
 
     config = read_run_config(Path(args.run))
-    report = evaluate_run(Path(args.run), args.episodes, seed=args.seed, workers=args.workers, progress=not args.json)
+    shift = parse_factors(args.shift) if args.shift else ()
+    report = evaluate_run(Path(args.run), args.episodes, seed=args.seed, workers=args.workers, progress=not args.json,
+                          shift=shift, shift_level=args.level)
     if args.video:
-        report["video"] = str(record_video(config.env, StudentPolicy.load(Path(args.run)),
+        env = replace(config.env, shift=shift, shift_level=args.level)
+        report["video"] = str(record_video(env, StudentPolicy.load(Path(args.run)),
                                            range(args.seed, args.seed + args.video_episodes), Path(args.video)))
     if args.json:
         print(json.dumps(report))
     else:
         low, high = report["success_ci95"]
-        print(f"{args.run} on {config.env.task}: success {report['success_rate']:.2f} (95% CI {low:.2f}-{high:.2f}) "
-              f"over {report['episodes']} held-out episodes, mean return {report['mean_return']:.1f}, "
+        shifted = f" under {'+'.join(shift)} ({args.level})" if shift else ""
+        print(f"{args.run} on {config.env.task}{shifted}: success {report['success_rate']:.2f} (95% CI {low:.2f}-"
+              f"{high:.2f}) over {report['episodes']} held-out episodes, mean return {report['mean_return']:.1f}, "
               f"{report['seconds_per_episode']:.2f} s/episode" + (f"; video: {report['video']}" if args.video else ""))
     return 0
 
@@ -403,6 +410,10 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
     evaluate_run.add_argument("--episodes", type=int, default=100, help="held-out episodes (default: 100)")
     _workers_argument(evaluate_run, "parallel worker processes")
     evaluate_run.add_argument("--seed", type=int, default=10000, help="first seed (default: 10000, unseen in collection)")
+    evaluate_run.add_argument("--shift", metavar="FACTOR[,FACTOR…]",
+                              help="visual shifts drawn at each reset, the physics unchanged: " + ", ".join(FACTORS)
+                              + " or all (dexvil.shifts)")
+    evaluate_run.add_argument("--level", default="easy", choices=LEVELS, help="how far the shifts go (default: easy)")
     evaluate_run.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     evaluate_run.add_argument("--video", help="write an MP4/GIF: the student's camera beside a third-person view")
     evaluate_run.add_argument("--video-episodes", type=int, default=3, help="episodes in the video (default: 3)")

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from dexvil.choices import Augment, Device, Fusion, Loss, LrSchedule, Precision, Quality, Sampler, TouchMode
+from dexvil.shifts import Level
 from dexvil.encoders import ENCODERS, default_options
 from dexvil.errors import ConfigError, DexvilError
 from dexvil.jsonio import read_json, write_json
@@ -43,6 +44,9 @@ class EnvConfig:
     proprio: bool = True
     quality: Quality = "fast"
     horizon: int | None = None
+    shift: tuple[str, ...] = ()
+    """visual shift factors drawn at each reset (`dexvil.shifts`)"""
+    shift_level: Level = "easy"
 
     def make(self) -> Any:
         from dexvil.env import make_env
@@ -228,7 +232,7 @@ class RunConfig:
         train = dict(values["train"])
         legacy = train.pop("algo", "bc")  # before config.json had an algo part, visual RL named itself in train
         algo = dict(values.get("algo") or {"name": legacy})
-        return cls(model=model_type.config.from_dict(model), env=EnvConfig(**values["env"]),
+        return cls(model=model_type.config.from_dict(model), env=from_fields(EnvConfig, values["env"]),
                    dataset_env_args=values["dataset_env_args"], train=train, algo=algo.pop("name"), algo_config=algo)
 
     def options(self) -> PolicyOptions:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium
@@ -21,6 +22,7 @@ from dexvil.choices import Quality, TouchMode
 from dexvil.choices import check as check_choice
 from dexvil.errors import ConfigError
 from dexvil.render import create_renderer
+from dexvil.shifts import Shifter, add_distractors
 from dexvil.tasks import PALM_SITE, TOUCH_SENSOR_PREFIX, SeeThroughCamera, TaskSpec, get_task
 
 with contextlib.redirect_stderr(io.StringIO()):
@@ -75,6 +77,8 @@ class VisualHandEnv(gymnasium.Env):
         quality: str = "fast",
         horizon: int | None = None,
         render_mode: str | None = None,
+        shift: Sequence[str] = (),
+        shift_level: str = "easy",
     ) -> None:
         spec = get_task(task)
         _check_arguments(spec, camera, size, frames, touch, quality, horizon, render_mode)
@@ -102,6 +106,7 @@ class VisualHandEnv(gymnasium.Env):
         self.observation_space = spaces.Dict(self._observation_spaces())
 
         self._renderer = create_renderer(self.model, size, quality) if camera else None
+        self._shifter = Shifter(self.model, spec.object_bodies, shift, shift_level) if shift else None
         self._camera_view = self._view(camera) if camera else None
         self._ring = np.zeros((frames, size, size, 3), np.uint8) if camera else None
         self._head = 0
@@ -126,6 +131,8 @@ class VisualHandEnv(gymnasium.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
+        if self._shifter is not None:  # before the sim's reset, whose mj_forward places the shifted cameras
+            self._shifter.apply(seed if seed is not None else int(self.np_random.integers(2**31)))
         state, _ = self._sim.reset(seed=seed)
         self._steps = 0
         self._goal_steps = 0
@@ -222,15 +229,17 @@ class VisualHandEnv(gymnasium.Env):
 
     def _update_scene(self, view: tuple[str | mujoco.MjvCamera, np.ndarray]) -> None:
         camera, hidden = view
-        if not len(hidden):
+        if len(hidden):
+            alpha = self.model.geom_rgba[hidden, 3].copy()
+            self.model.geom_rgba[hidden, 3] = 0.0  # MuJoCo draws no geom whose alpha is 0
+            try:
+                self._renderer.update_scene(self.data, camera=camera)
+            finally:
+                self.model.geom_rgba[hidden, 3] = alpha
+        else:
             self._renderer.update_scene(self.data, camera=camera)
-            return
-        alpha = self.model.geom_rgba[hidden, 3].copy()
-        self.model.geom_rgba[hidden, 3] = 0.0  # MuJoCo draws no geom whose alpha is 0
-        try:
-            self._renderer.update_scene(self.data, camera=camera)
-        finally:
-            self.model.geom_rgba[hidden, 3] = alpha
+        if self._shifter is not None:
+            add_distractors(self._renderer.scene, self._shifter.distractors)
 
     def _render_into(self, slot: int) -> None:
         self._update_scene(self._camera_view)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import pickle
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -139,17 +139,19 @@ def evaluate_expert(task: str, variant: str, episodes: int, *, seed: int, worker
 
 
 def evaluate_run(run: Path, episodes: int, *, seed: int = 10000, workers: int = 1, progress: bool = True,
-                 reuse: bool = False) -> dict:
-    """A trained run's student on held-out seeds seed … seed+episodes-1.
+                 reuse: bool = False, shift: Sequence[str] = (), shift_level: str = "easy") -> dict:
+    """A trained run's student on held-out seeds seed … seed+episodes-1, under the visual `shift` factors at
+    `shift_level` where given (`dexvil.shifts`; the same episodes as without, only the picture changes).
 
     The report (summary, per-episode results, the checkpoint's sha256) is also
-    written to RUN/eval_seed<seed>_n<episodes>.json; `reuse=True` returns that
+    written to RUN/eval_seed<seed>_n<episodes>[_<factors>-<level>].json; `reuse=True` returns that
     file instead when it was made from the same checkpoint.
     """
     from dexvil.policy import StudentPolicy, checkpoint_dir, read_run_config
 
     run = Path(run)
-    path = run / f"eval_seed{seed}_n{episodes}.json"
+    shifted = f"_{'+'.join(shift)}-{shift_level}" if shift else ""
+    path = run / f"eval_seed{seed}_n{episodes}{shifted}.json"
     weights = hashlib.sha256((checkpoint_dir(run) / "model.safetensors").read_bytes()).hexdigest()
     if reuse and path.is_file():
         try:
@@ -159,9 +161,11 @@ def evaluate_run(run: Path, episodes: int, *, seed: int = 10000, workers: int = 
         if report.get("checkpoint_sha256") == weights:
             return report
     config = read_run_config(run)
-    summary, results = evaluate_policy(config.env, StudentPolicy.load(run), episodes, seed=seed, workers=workers,
+    env = replace(config.env, shift=tuple(shift), shift_level=shift_level) if shift else config.env
+    summary, results = evaluate_policy(env, StudentPolicy.load(run), episodes, seed=seed, workers=workers,
                                        progress=progress)
-    report = {"run": str(run), "task": config.env.task, "seeds": [seed, seed + episodes - 1], **summary.as_dict(),
+    report = {"run": str(run), "task": config.env.task, "seeds": [seed, seed + episodes - 1],
+              "shift": {"factors": list(env.shift), "level": env.shift_level}, **summary.as_dict(),
               "checkpoint_sha256": weights, "per_episode": [asdict(r) for r in results]}
     write_json(path, report)
     return report

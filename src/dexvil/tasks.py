@@ -101,6 +101,8 @@ class TaskSpec:
     """"module:function" of the dense reward visual RL maximises: f(model, data) -> float."""
     description: str = ""
     """One sentence of what the task asks (LeRobot's task text)."""
+    object_bodies: tuple[str, ...] = ()
+    """The bodies of what the hand acts on (the `object_color` shift recolours them)."""
 
     def added_camera(self, name: str) -> FreeCamera | SeeThroughCamera | None:
         """The added camera called `name`, or None for one of the XML's."""
@@ -174,6 +176,7 @@ for _spec in (
                          "4936ce21b13fab17c0d31d66cc49747e2642a1d9f1ccc0f724458bcd9eaeb1a5",
                          "6d1398b81aadf8adf593a9e07abf3fb9f9a185d8a34fa9881a9ad9468f3b844b"),
         shaped_reward="dexvil.rewards:door_reward",
+        object_bodies=("frame", "door", "latch"),
         description="Unlatch the door by turning its handle, then swing it open.",
     ),
     TaskSpec(
@@ -191,6 +194,7 @@ for _spec in (
                          "9591718411a834e88f742e5f9dcda38ee6ef68889880f19dc20fd02b580bc68a",
                          "9591718411a834e88f742e5f9dcda38ee6ef68889880f19dc20fd02b580bc68a"),
         shaped_reward="dexvil.rewards:hammer_reward",
+        object_bodies=("Object", "nail_board", "nail"),
         description="Pick up the hammer and drive the nail into the board.",
     ),
     TaskSpec(
@@ -211,6 +215,7 @@ for _spec in (
                          "17a5c7c360745173f1dbaafc9e25e380902b436fbbf5dd75df347ca011fdb4cd",
                          "828861b34b66070197040f75d7a551846fbe68834d7aefa15fd1d6d95a5211fc"),
         shaped_reward="dexvil.rewards:pen_reward",
+        object_bodies=("Object", "target"),
         description="Rotate the pen in the hand until it matches the target orientation.",
     ),
     TaskSpec(
@@ -231,6 +236,7 @@ for _spec in (
                          "a74c0540cefa2fe6a2788ce3ecf8d440236f38c7242c98a80334dafc914d8124",
                          "0a577165c122852af033192a4e693bb2a6f4d237d797a67ef8684bb297b29466"),
         shaped_reward="dexvil.rewards:relocate_reward",
+        object_bodies=("Object",),
         description="Pick up the ball and carry it to the target position.",
     ),
 ):

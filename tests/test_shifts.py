@@ -1,0 +1,93 @@
+"""dexvil.shifts: a shift is a function of (factor, level, episode seed) that changes the picture, never the
+physics; factors combine, each as it is alone; bad names get a clear error."""
+
+import numpy as np
+import pytest
+
+from dexvil.env import make_env
+from dexvil.shifts import FACTORS, MAGNITUDES, parse_factors
+
+SIZE = 32
+
+
+def _first_frame(task, seed, **shift):
+    env = make_env(task, size=SIZE, frames=1, **shift)
+    try:
+        obs, info = env.reset(seed=seed)
+        return obs["rgb"][-1], info["state"]
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("factor", FACTORS)
+def test_each_factor_changes_the_picture_by_its_seed_and_not_the_physics(factor):
+    clean, state = _first_frame("door", 3)
+    for level in ("easy", "hard"):
+        shifted, shifted_state = _first_frame("door", 3, shift=(factor,), shift_level=level)
+        again, _ = _first_frame("door", 3, shift=(factor,), shift_level=level)
+        other, _ = _first_frame("door", 4, shift=(factor,), shift_level=level)
+        clean_other, _ = _first_frame("door", 4)
+        assert np.array_equal(shifted, again), "the same seed gives the same picture"
+        assert not np.array_equal(shifted, clean), f"{factor} {level} changes the picture"
+        assert not np.array_equal(shifted - clean, other - clean_other), "another seed, another shift"
+        assert np.array_equal(shifted_state, state), "the expert's compact state is the unshifted one"
+
+
+def test_a_shifted_episode_steps_exactly_like_the_clean_one():
+    clean = make_env("relocate", size=SIZE, frames=1)
+    shifted = make_env("relocate", size=SIZE, frames=1, shift=FACTORS, shift_level="hard")
+    try:
+        clean.reset(seed=11)
+        shifted.reset(seed=11)
+        actions = np.random.default_rng(0).uniform(-1, 1, (15, clean.action_space.shape[0]))
+        for action in actions:
+            a, b = clean.step(action), shifted.step(action)
+            assert np.array_equal(a[4]["state"], b[4]["state"]) and np.array_equal(a[0]["touch"], b[0]["touch"])
+            assert np.array_equal(a[0]["proprio"], b[0]["proprio"]) and a[1] == b[1]
+        shifted.reset(seed=11)
+        first = shifted.render_frame()
+        shifted.reset(seed=12)
+        shifted.reset(seed=11)
+        assert np.array_equal(shifted.render_frame(), first), "each reset draws the scene anew from its seed"
+    finally:
+        clean.close()
+        shifted.close()
+
+
+def test_factors_combine_each_as_it_is_alone():
+    env = make_env("pen", size=SIZE, frames=1, shift=("lighting", "fov"), shift_level="hard")
+    alone = make_env("pen", size=SIZE, frames=1, shift=("fov",), shift_level="hard")
+    try:
+        env.reset(seed=7)
+        alone.reset(seed=7)
+        assert np.array_equal(env.model.cam_fovy, alone.model.cam_fovy)
+        assert not np.array_equal(env.model.light_pos, alone.model.light_pos)
+    finally:
+        env.close()
+        alone.close()
+
+
+def test_every_factor_has_both_levels_and_names_are_checked():
+    assert {(factor, level) for factor in FACTORS for level in ("easy", "hard")} == set(MAGNITUDES)
+    assert parse_factors("lighting, fov") == ("lighting", "fov") and parse_factors("all") == FACTORS
+    with pytest.raises(ValueError, match=r"^Unknown shift factor 'fog': choose one of lighting, camera_pose"):
+        parse_factors("lighting,fog")
+    with pytest.raises(ValueError, match=r"^Unknown shift level 'medium': choose one of easy, hard\.$"):
+        make_env("door", size=SIZE, shift=("fov",), shift_level="medium")
+
+
+def test_eval_under_a_shift_from_the_cli(door_dataset, tmp_path, capsys):
+    import json
+
+    from dexvil.cli import main
+
+    run = tmp_path / "bc"
+    assert main(["train", "bc", "--dataset", str(door_dataset), "--out", str(run), "--epochs", "1",
+                 "--batch-size", "32", "--workers", "1"]) == 0
+    capsys.readouterr()
+    assert main(["eval", str(run), "--episodes", "1", "--shift", "table_color,fov", "--level", "hard", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["shift"] == {"factors": ["table_color", "fov"], "level": "hard"} and report["seeds"] == [10000, 10000]
+    assert (run / "eval_seed10000_n1_table_color+fov-hard.json").is_file()
+    assert main(["eval", str(run), "--episodes", "1", "--shift", "fog"]) == 2
+    assert "Unknown shift factor 'fog': choose one of lighting" in capsys.readouterr().err
