@@ -16,8 +16,10 @@ from dexvil.protocol import SPLITS, TEST, TEST_EPISODES, TRAIN, VALIDATION, VALI
 
 ROOT = Path(__file__).resolve().parents[1]
 FINAL_EVALUATIONS = ("test_episodes.json",)
-"""Files that are a final evaluation on the test seeds as a whole (beside each result.json; the experts' own
-rollouts on the same episodes live under an `experts/` folder of a sweep)."""
+"""Files that are a final evaluation on the test seeds as a whole (beside each result.json); the experts' own
+rollouts on the same episodes and the final students under visual shift live under a sweep's `experts/` and
+`robustness/` folders."""
+FINAL_FOLDERS = ("experts", "robustness")
 
 
 def test_the_ranges_are_disjoint_and_ordered():
@@ -72,7 +74,7 @@ def _touches_test(first, last):
 def test_no_committed_file_but_a_final_evaluation_names_a_test_seed():
     checked = 0
     for path, values in _committed_json():
-        final = path.name in FINAL_EVALUATIONS or "experts" in path.relative_to(ROOT).parts
+        final = path.name in FINAL_EVALUATIONS or any(part in FINAL_FOLDERS for part in path.relative_to(ROOT).parts)
         for value in values:
             if path.name == "result.json":
                 value = {key: item for key, item in value.items() if key != "test"}  # its final evaluation

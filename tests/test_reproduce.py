@@ -238,3 +238,24 @@ def test_visual_rl_at_equal_wall_time_trains_as_long_as_its_tasks_dagger_run(tmp
     config = json.loads((tmp_path / result["run_folder"] / "config.json").read_text())["train"]
     assert config["max_minutes"] == pytest.approx(wall / 60) and config["timesteps"] == 10**9
     assert result["wall_seconds"] >= wall, "PPO stops after the iteration that crosses DAgger's wall time"
+
+
+def test_robustness_scores_the_final_students_under_each_shift_and_all_at_once(smoke, tmp_path, capsys):
+    out = shutil.copytree(smoke, tmp_path / "sweep")
+    argv = ["reproduce", "robustness", "--out", str(out), "--episodes", "1", "--factors", "fov,table_color",
+            "--levels", "hard", "--workers", "1"]
+    assert main(argv) == 0
+    table = (out / "robustness" / "robustness.md").read_text()
+    rows = [line for line in table.splitlines() if line.startswith("| pen |")]
+    assert len(rows) == 3 * 3 + 3, "3 students × (2 factors + all), then touch − no touch per shift"
+    assert {row.split(" | ")[1] for row in rows[:9]} == {"bc", "dagger", "no-touch"}
+    cell = out / "robustness" / "pen" / "dagger" / "seed0" / "all-hard.json"
+    assert [e["seed"] for e in json.loads(cell.read_text())] == [TEST.first]
+    dagger = json.loads((out / "fig4" / "pen" / "dagger" / "seed0" / "test_episodes.json").read_text())[0]
+    assert f"| pen | dagger | fov | hard | {float(dagger['success']):.2f} |" in table, "clean: its first test episode"
+    assert (out / "robustness" / "robustness.png").stat().st_size > 5_000
+    stamp = cell.stat().st_mtime_ns
+    assert main(argv) == 0 and cell.stat().st_mtime_ns == stamp, "a rerun scores no cell again"
+    shutil.rmtree(out / "fig4" / "pen" / "bc" / "seed0" / "run")
+    capsys.readouterr()
+    assert main(argv) == 2 and "the student's run folder is needed" in capsys.readouterr().err

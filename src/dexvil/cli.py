@@ -250,6 +250,14 @@ def _reproduce(args: argparse.Namespace) -> int:
     from dexvil.plots import plot_reproduction
     from dexvil.reproduce import reproduce
 
+    if args.experiment == "robustness":
+        from dexvil.robustness import robustness
+
+        for path in robustness(Path(args.out), episodes=args.episodes, factors=parse_factors(args.factors),
+                               levels=tuple(args.levels), workers=args.workers):
+            print(path)
+        return 0
+
     results = reproduce(args.experiment, tuple(args.tasks), args.seeds, args.budget, Path(args.out),
                         executor=os.environ.get(EXECUTOR_VARIABLE) or "local", gpus_per_run=args.gpus_per_run,
                         views=tuple(args.views))
@@ -430,10 +438,11 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
     from dexvil.experiments import BUDGETS, EXPERIMENTS, TABLE1_CAMERAS
 
     repro = commands.add_parser("reproduce", help="the paper's Fig. 4, Fig. 5 or Table I as a resumable sweep")
-    repro.add_argument("experiment", choices=EXPERIMENTS,
+    repro.add_argument("experiment", choices=(*EXPERIMENTS, "robustness"),
                        help="fig4: visual RL vs BC vs DAgger; fig5: touch vs no touch (DAgger); table1: pen, the six "
                        "views (+ view_3/view_5 with the table hidden) × touch, pen's DAgger with its student and rollouts "
-                       "on each view (vil_camera's cells are fig5's runs)")
+                       "on each view (vil_camera's cells are fig5's runs); robustness: the final students of fig4 and "
+                       "fig5 in --out under every visual shift (run those first)")
     repro.add_argument("--tasks", nargs="+", default=["door", "pen"], choices=list(TASKS),
                        help="tasks of fig4/fig5 (default: door pen; table1 is pen)")
     repro.add_argument("--seeds", type=int, default=3, help="seeds per run (default: 3, the paper's)")
@@ -445,6 +454,12 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
                        "cpu-long: the paper's setting at 64², hours per task on 2 cores; "
                        "paper: the authors' settings (GPU)")
     repro.add_argument("--out", required=True, help="results folder; a rerun skips finished runs")
+    repro.add_argument("--episodes", type=int, default=100,
+                       help="robustness: test episodes per student and shift (default: 100)")
+    repro.add_argument("--factors", default="all", help="robustness: the shift factors, comma-separated, or all")
+    repro.add_argument("--levels", nargs="+", default=list(LEVELS), choices=LEVELS,
+                       help="robustness: the shift levels (default: easy hard)")
+    _workers_argument(repro, "robustness: parallel evaluation workers")
     repro.add_argument("--gpus-per-run", type=float, default=0.0,
                        help="with --executor ray: GPUs each run declares (e.g. 0.25 packs 4 runs per GPU)")
     repro.set_defaults(handler=_reproduce)

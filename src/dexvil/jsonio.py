@@ -13,8 +13,10 @@ from dexvil.errors import CorruptFileError
 
 def write_json(path: Path, value: Any, *, indent: int = 2, sort_keys: bool = False) -> Path:
     """Write `value` to `path` through a temporary file and a rename, so that a kill mid-write leaves the old file
-    (or none), never a truncated one; `sort_keys` sorts every object's keys, nested ones too."""
+    (or none), never a truncated one; its folder is made if missing; `sort_keys` sorts every object's keys,
+    nested ones too."""
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_name(f".{path.name}.partial")
     partial.write_text(json.dumps(value, indent=indent, sort_keys=sort_keys) + "\n")
     os.replace(partial, path)

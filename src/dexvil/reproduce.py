@@ -163,7 +163,6 @@ def _expert_episodes(task: str, budget: Budget, out: Path, seed: int, episodes: 
     if not path.is_file():
         _, results = evaluate_expert(task, budget.expert, episodes, seed=seed, workers=budget.workers,
                                      progress=progress)
-        path.parent.mkdir(parents=True, exist_ok=True)
         write_json(path, [_episode(asdict(r)) for r in results], indent=1)
     return read_json(path, "delete it to roll the expert out again")
 
