@@ -91,3 +91,32 @@ def test_eval_under_a_shift_from_the_cli(door_dataset, tmp_path, capsys):
     assert (run / "eval_seed10000_n1_table_color+fov-hard.json").is_file()
     assert main(["eval", str(run), "--episodes", "1", "--shift", "fog"]) == 2
     assert "Unknown shift factor 'fog': choose one of lighting" in capsys.readouterr().err
+
+
+def test_domain_randomised_collection_and_dagger_rollouts_change_the_frames_not_the_labels(tmp_path):
+    import h5py
+
+    from dexvil.cli import main
+
+    def demo(path, *extra):
+        with h5py.File(path) as file:
+            group = file["data/demo_0"]
+            return group["obs/vil_camera_image"][()], group["actions"][()]
+
+    common = ["--task", "door", "--episodes", "1", "--size", "32", "--workers", "1"]
+    assert main(["collect", *common, "--out", str(tmp_path / "clean.hdf5")]) == 0
+    assert main(["collect", *common, "--out", str(tmp_path / "shifted.hdf5"), "--randomize", "table_color,lighting",
+                 "--randomize-level", "hard"]) == 0
+    (clean_frames, clean_actions), (frames, actions) = demo(tmp_path / "clean.hdf5"), demo(tmp_path / "shifted.hdf5")
+    assert np.array_equal(actions, clean_actions), "the expert reads the state: the same labels"
+    assert not np.array_equal(frames, clean_frames)
+    with h5py.File(tmp_path / "shifted.hdf5") as file:
+        assert "table_color,lighting" in file["data"].attrs["collection"]
+    dagger = ["train", "dagger", "--task", "door", "--size", "32", "--rounds", "1", "--episodes-per-round", "1",
+              "--epochs-per-round", "1", "--batch-size", "32", "--eval-episodes", "0", "--workers", "1"]
+    assert main([*dagger, "--out", str(tmp_path / "dagger"), "--randomize", "table_color,lighting",
+                 "--randomize-level", "hard"]) == 0
+    dagger_frames, dagger_actions = demo(tmp_path / "dagger" / "data.hdf5")
+    assert np.array_equal(dagger_frames, frames) and np.array_equal(dagger_actions, actions), "round 0: the expert's"
+    assert main(["collect", *common, "--out", str(tmp_path / "bad.hdf5"), "--randomize", "fog"]) == 2
+    assert not (tmp_path / "bad.hdf5").exists()

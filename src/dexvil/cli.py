@@ -193,6 +193,7 @@ def _collect(args: argparse.Namespace) -> int:
         task=args.task, episodes=args.episodes, out=Path(args.out), cameras=tuple(args.camera or ["vil_camera"]),
         size=args.size, quality=args.quality, workers=args.workers, seed=args.seed, action_noise=args.action_noise,
         only_success=args.only_success, variant=args.variant, compression=args.compression,
+        randomize=args.randomize, randomize_level=args.randomize_level,
     )
     report = collect(config)
     rate = "n/a" if report.source_success_rate is None else f"{report.source_success_rate:.2f}"
@@ -387,6 +388,10 @@ def _add_data_commands(commands: argparse._SubParsersAction) -> None:
     collect.add_argument("--action-noise", type=float, default=0.0,
                          help="std of Gaussian noise added to executed actions, in [-1, 1] units (labels stay clean)")
     collect.add_argument("--only-success", action="store_true", help="keep only episodes the expert solved")
+    collect.add_argument("--randomize", default="", metavar="FACTOR[,FACTOR…]",
+                         help="visual shifts drawn in every episode (domain randomisation; the expert reads the "
+                         "state, so its actions do not change): " + ", ".join(FACTORS) + " or all")
+    collect.add_argument("--randomize-level", default="easy", choices=LEVELS, help="how far they go (default: easy)")
     _variant_argument(collect)
     collect.set_defaults(handler=_collect)
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from dexvil.choices import check as check_choice
 from dexvil.data.hdf5 import DemoWriter
 from dexvil.env import check_camera
 from dexvil.errors import ConfigError
@@ -20,6 +21,7 @@ from dexvil.experts import DEFAULT_VARIANT, load_expert
 from dexvil.protocol import TRAIN
 from dexvil.recording import RecordSpec, record_episode
 from dexvil.rollout import EnvConfig
+from dexvil.shifts import Level, parse_factors
 from dexvil.tasks import get_task
 from dexvil.workers import report_above, run_jobs
 
@@ -38,19 +40,24 @@ class CollectConfig:
     only_success: bool = False
     variant: str = DEFAULT_VARIANT
     compression: str = "gzip"
+    randomize: str = ""
+    """visual shift factors drawn in every episode (domain randomisation, `dexvil.shifts`), comma-separated"""
+    randomize_level: str = "easy"
 
     def env_config(self) -> EnvConfig:
         # Touch is stored raw (binary = raw > 0 is derived when reading); frames are stacked when reading.
         return EnvConfig(task=self.task, camera=self.cameras[0], size=self.size, frames=1, touch="raw",
-                         quality=self.quality)
+                         quality=self.quality, shift=parse_factors(self.randomize) if self.randomize else (),
+                         shift_level=self.randomize_level)
 
     def env_args(self) -> dict:
         return {"task": self.task, "cameras": list(self.cameras), "size": self.size, "quality": self.quality,
                 "horizon": get_task(self.task).horizon, "touch": "raw"}
 
     def collection_args(self) -> dict:
+        randomized = {"randomize": self.randomize, "randomize_level": self.randomize_level} if self.randomize else {}
         return {"seed": self.seed, "expert": self.variant, "action_noise": self.action_noise,
-                "only_success": self.only_success}
+                "only_success": self.only_success, **randomized}
 
 
 @dataclass(frozen=True)
@@ -133,3 +140,5 @@ def _check(config: CollectConfig) -> None:
     if config.action_noise < 0:
         raise ConfigError(f"Action noise is a standard deviation (>= 0), got {config.action_noise}.")
     TRAIN.check(config.seed, config.episodes, "The collection")
+    config.env_config()  # a clear error for an unknown shift factor or level, before anything is written
+    check_choice(Level, config.randomize_level, "shift level")

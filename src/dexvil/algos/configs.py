@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 from dexvil.algos.beta import BetaSchedule
 from dexvil.config import RunSettings
+from dexvil.shifts import Level
 
 VARIANT = "hand_dapg"
 
@@ -55,6 +56,12 @@ class DaggerConfig:
     """use this dataset as round 0 instead of collecting expert data"""
     init_checkpoint: str | None = None
     """a BC run trained on --init-dataset: round 0's student"""
+    randomize: str = ""
+    """visual shift factors drawn in every rollout (domain randomisation: the expert's labels do not change),
+    comma-separated (dexvil.shifts: lighting, camera_pose, fov, table_color, table_texture, object_color,
+    background, distractors, or all)"""
+    randomize_level: Level = "easy"
+    """how far the randomised shifts go"""
 
 
 @dataclass(frozen=True)

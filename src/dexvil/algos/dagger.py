@@ -54,6 +54,7 @@ from dexvil.policy import (
 )
 from dexvil.recording import RecordSpec, record_episode
 from dexvil.rollout import EnvConfig
+from dexvil.shifts import parse_factors
 from dexvil.workers import report_above, run_jobs
 
 
@@ -143,8 +144,8 @@ def run_dagger(
                 log.append(record)
             history.append(RoundRecord.from_dict(json.loads(json.dumps(asdict(record)))))  # as a resumed run reads it
             if progress:
-                tqdm.write(f"round {round_index}: β {beta:.2f}, {trajectories} trajectories, "
-                           f"student success {result.success_rate:.2f}")
+                success = "not evaluated" if result.success_rate is None else f"{result.success_rate:.2f}"
+                tqdm.write(f"round {round_index}: β {beta:.2f}, {trajectories} trajectories, student success {success}")
     except KeyboardInterrupt:
         raise KeyboardInterrupt(
             f"interrupted in round {len(history)}: the finished rounds, that round's finished episodes and its last "
@@ -184,7 +185,9 @@ def _roll_out(config: DaggerConfig, collection: CollectConfig, expert, round_ind
     else:
         actor = StudentPolicy.load(out)
     frames = read_run_config(out).env.frames if (out / "config.json").exists() else options.frames
-    env = EnvConfig(task=config.task, camera=config.camera, size=config.size, frames=frames, touch="raw")
+    env = EnvConfig(task=config.task, camera=config.camera, size=config.size, frames=frames, touch="raw",
+                    shift=parse_factors(config.randomize) if config.randomize else (),
+                    shift_level=config.randomize_level)
     others = tuple(camera for camera in collection.cameras if camera != config.camera)
     spec = RecordSpec(actor=actor, labeller=expert, cameras=(config.camera, *others), beta=beta,
                       source=f"dagger round {round_index}")
