@@ -21,7 +21,7 @@ from dexvil.cli_train import add_train_parser, config_defaults, named_algorithm
 from dexvil.errors import ConfigError, DexvilError
 from dexvil.experts.manifest import DEFAULT_VARIANT, expert_variants
 from dexvil.interrupts import interrupts_kept
-from dexvil.tasks import TASKS
+from dexvil.tasks import FRAME_SIZE, TASKS
 from dexvil.workers import EXECUTOR_VARIABLE, EXECUTORS, available_cores
 
 
@@ -472,7 +472,8 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
     demo = commands.add_parser("demo", help="end to end on a small default: expert, demonstrations, BC, evaluation, video")
     demo.add_argument("--task", default="door", choices=list(TASKS), help="task (default: door)")
     demo.add_argument("--demos", type=int, default=100, help="expert demonstrations to collect (default: 100)")
-    demo.add_argument("--size", type=int, default=64, help="camera frame size in pixels (default: 64)")
+    demo.add_argument("--size", type=int, default=64, help="camera frame size in pixels (default: 64, the demo's "
+                      f"small job; {FRAME_SIZE} elsewhere)")
     demo.add_argument("--epochs", type=int, default=4, help="training epochs (default: 4, ~30 s each on 2 cores)")
     demo.add_argument("--minutes", type=float, help="stop training after the epoch that crosses this many minutes")
     demo.add_argument("--eval-episodes", type=int, default=50, help="held-out evaluation episodes (default: 50)")
@@ -487,7 +488,7 @@ def _camera_argument(parser: argparse.ArgumentParser, text: str, required: bool 
 
 
 def _image_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--size", type=int, default=128, help="image size in pixels (default: 128, the paper's)")
+    parser.add_argument("--size", type=int, default=FRAME_SIZE, help=f"image size in pixels (default: {FRAME_SIZE}, the paper's)")
     parser.add_argument("--quality", default="fast", choices=names(Quality),
                         help="fast: no shadows, reflections or multisampling (default, 11-17× faster); paper: MuJoCo's defaults")
     _workers_argument(parser, "parallel worker processes, one env each")

@@ -22,7 +22,7 @@ from dexvil.protocol import TRAIN
 from dexvil.recording import RecordSpec, record_episode
 from dexvil.rollout import EnvConfig
 from dexvil.shifts import Level, parse_factors
-from dexvil.tasks import get_task
+from dexvil.tasks import FRAME_SIZE, get_task
 from dexvil.workers import report_above, run_jobs
 
 
@@ -32,7 +32,7 @@ class CollectConfig:
     episodes: int
     out: Path
     cameras: tuple[str, ...] = ("vil_camera",)
-    size: int = 128
+    size: int = FRAME_SIZE
     quality: str = "fast"
     workers: int = 1
     seed: int = 0

@@ -22,7 +22,7 @@ from dexvil.encoders import ENCODERS, default_options
 from dexvil.errors import ConfigError, DexvilError
 from dexvil.jsonio import read_json, write_json
 from dexvil.registry import Registry, resolve
-from dexvil.tasks import get_task
+from dexvil.tasks import FRAME_SIZE, get_task
 
 RUN_FORMAT = "dexvil-run-v1"
 CONFIG = "config.json"
@@ -38,7 +38,7 @@ class EnvConfig:
 
     task: str
     camera: str | None = "vil_camera"
-    size: int = 128
+    size: int = FRAME_SIZE
     frames: int = 3
     touch: TouchMode = "binary"
     proprio: bool = True

@@ -23,7 +23,7 @@ from dexvil.choices import check as check_choice
 from dexvil.errors import ConfigError
 from dexvil.render import create_renderer
 from dexvil.shifts import Shifter, add_distractors
-from dexvil.tasks import PALM_SITE, TOUCH_SENSOR_PREFIX, SeeThroughCamera, TaskSpec, get_task
+from dexvil.tasks import FRAME_SIZE, PALM_SITE, TOUCH_SENSOR_PREFIX, SeeThroughCamera, TaskSpec, get_task
 
 with contextlib.redirect_stderr(io.StringIO()):
     # gymnasium-robotics prints a notice about the *dense* v1 rewards on import;
@@ -48,7 +48,7 @@ def make_env(task: str, **options: Any) -> VisualHandEnv:
     """Make the visual env of `task` (door, hammer, pen or relocate).
 
     Options (see `VisualHandEnv`): camera="vil_camera" (None renders nothing: a
-    state-only env, for experts), size=128, frames=3, touch="binary" ("raw",
+    state-only env, for experts), size=FRAME_SIZE (128), frames=3, touch="binary" ("raw",
     "off"), proprio=True, quality="fast" ("paper"), horizon=None (the task's),
     render_mode=None ("rgb_array").
     """
@@ -70,7 +70,7 @@ class VisualHandEnv(gymnasium.Env):
         self,
         task: str,
         camera: str | None = "vil_camera",
-        size: int = 128,
+        size: int = FRAME_SIZE,
         frames: int = 3,
         touch: str = "binary",
         proprio: bool = True,

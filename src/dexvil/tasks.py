@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 from dexvil.errors import ConfigError
 
+FRAME_SIZE = 128
+"""The camera frames' default size in pixels, everywhere (the paper's); budgets and the demo choose their own."""
 PLUGINS_VARIABLE = "DEXVIL_PLUGINS"
 """Modules to import for registrations made outside dexvil (tasks, algorithms, encoders, model types)."""
 

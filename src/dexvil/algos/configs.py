@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from dexvil.algos.beta import BetaSchedule
 from dexvil.config import RunSettings
 from dexvil.shifts import Level
+from dexvil.tasks import FRAME_SIZE
 
 VARIANT = "hand_dapg"
 
@@ -38,7 +39,7 @@ class DaggerConfig:
     first_epochs: int | None = None
     """epochs of round 0 (BC on the expert data; default: --epochs-per-round)"""
     schedule: BetaSchedule = field(default_factory=BetaSchedule)
-    size: int = 128
+    size: int = FRAME_SIZE
     """camera frame size of new rollouts"""
     camera: str = "vil_camera"
     """camera the student learns from and rollouts render"""
@@ -70,7 +71,7 @@ class VisualRLConfig:
 
     task: str
     """the task whose shaped reward PPO maximises"""
-    size: int = 64
+    size: int = FRAME_SIZE
     """camera frame size"""
 
 

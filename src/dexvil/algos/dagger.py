@@ -114,6 +114,7 @@ def run_dagger(
                                cameras=cameras, size=config.size, seed=config.seed, variant=config.variant)
     if config.rounds < 1 or config.episodes_per_round < 1 or config.epochs_per_round < 1:
         raise ConfigError("rounds, episodes per round and epochs per round must each be at least 1.")
+    parse_factors(config.randomize or ())  # an unknown shift factor is refused before any rollout
     start = time.perf_counter() - (history[-1].wall_seconds if history else 0.0)
     try:
         for round_index in range(len(history), config.rounds):

@@ -41,6 +41,7 @@ from dexvil.devices import resolve_device
 from dexvil.errors import DexvilError
 from dexvil.memory import keep_freed_memory
 from dexvil.models import VisuomotorPolicy
+from dexvil.tasks import FRAME_SIZE
 from dexvil.policy import load_training_state
 from dexvil.workers import available_cores
 
@@ -81,7 +82,7 @@ def train_visual_rl(
     *,
     task: str,
     out: Path,
-    size: int = 64,
+    size: int = FRAME_SIZE,
     options: PolicyOptions | None = None,
     config: RLConfig | None = None,
     resume: bool = False,
