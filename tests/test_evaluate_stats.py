@@ -294,7 +294,8 @@ def test_evaluate_run_writes_and_reuses_its_report(student_run, capsys):
     assert report["checkpoint_sha256"] == sha and report["episodes"] == 2
     assert [e["seed"] for e in report["per_episode"]] == [40, 41] and report["per_episode"][0]["length"] == 3
     assert set(report) == {"run", "task", "seeds", "episodes", "success_rate", "success_ci95", "mean_return",
-                           "seconds_per_episode", "checkpoint_sha256", "per_episode"}
+                           "seconds_per_episode", "checkpoint_sha256", "per_episode", "shift"}
+    assert report["shift"] == {"factors": [], "level": "easy"}, "no shift unless asked"
     path.write_text(json.dumps({**report, "marker": 1}))
     capsys.readouterr()
     assert evaluate_run(student_run, 2, seed=40, progress=False, reuse=True)["marker"] == 1, "same checkpoint: reused"
