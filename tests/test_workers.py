@@ -146,3 +146,25 @@ def test_an_unknown_executor_is_one_sentence(monkeypatch):
     monkeypatch.setenv("DEXVIL_EXECUTOR", "dask")
     with pytest.raises(UnknownExecutor, match=r"^Unknown executor 'dask' in \$DEXVIL_EXECUTOR: choose one of local"):
         list(run_jobs(square_after_steps, ENV, None, range(2)))
+
+
+def test_a_script_without_a_main_guard_is_named_when_its_workers_die_at_start(tmp_path):
+    """Spawned workers import the calling script; without a guard its top-level code runs again in each one."""
+    import subprocess
+    import sys
+    import textwrap
+
+    script = tmp_path / "no_guard.py"
+    script.write_text(textwrap.dedent("""
+        import numpy as np
+        from dexvil.evaluate import evaluate
+
+        def zero(obs):
+            return np.zeros(28, np.float32)
+
+        evaluate(zero, "door", episodes=2, workers=2, size=32, progress=False)
+    """))
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert done.returncode != 0
+    assert (f'A worker died while starting (exit code 1): {script} has no `if __name__ == "__main__":` guard'
+            in done.stderr), done.stderr[-2000:]

@@ -223,9 +223,8 @@ def _wait_until_ready(pool: list[_Worker], timeout: float) -> None:
         try:
             status, detail = worker.connection.recv()
         except (EOFError, OSError):
-            raise WorkerError(
-                f"A worker died while starting (exit code {worker.process.exitcode}): run with --workers 1 to see why."
-            ) from None
+            worker.process.join(timeout=5.0)
+            raise WorkerError(_died_at_start(worker.process.exitcode)) from None
         if status != "ready":
             raise WorkerError(f"A worker could not build its env: {detail}")
         worker.ready = True
@@ -248,6 +247,20 @@ def _stop(pool: list[_Worker]) -> None:
             worker.process.terminate()
             worker.process.join(timeout=5)
         worker.connection.close()
+
+
+def _died_at_start(exitcode: int | None) -> str:
+    """Why a worker died before it could say so: a script without a `__main__` guard where that is the cause."""
+    script = getattr(sys.modules.get("__main__"), "__file__", None)
+    if script and os.path.isfile(script):
+        with open(script, errors="replace") as file:
+            guarded = "__main__" in file.read()
+        if not guarded:
+            return (f"A worker died while starting (exit code {exitcode}): {script} has no `if __name__ == "
+                    "\"__main__\":` guard, and each worker process starts by importing it (Python's spawn), which "
+                    "runs its top-level code again; put the calls that start work under that guard, or use one worker.")
+    return (f"A worker died while starting (exit code {exitcode}); its own error is printed above: run with "
+            "--workers 1 to see it in this process.")
 
 
 def _worker_main(connection: Connection, job: Job, make_env: EnvFactory | None, context: Any) -> None:
