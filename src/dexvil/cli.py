@@ -16,7 +16,7 @@ from pathlib import Path
 
 from dexvil.choices import Compression, GLBackend, Quality, names
 from dexvil.shifts import FACTORS, LEVELS, parse_factors
-from dexvil.cli_args import worker_count
+from dexvil.cli_args import add_flags, build, worker_count
 from dexvil.cli_train import add_train_parser, config_defaults, named_algorithm
 from dexvil.errors import ConfigError, DexvilError
 from dexvil.experts.manifest import DEFAULT_VARIANT, expert_variants
@@ -133,56 +133,9 @@ def _experts_eval(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    import shutil
-    import time
+    from dexvil.demo import DemoConfig, run_demo
 
-    from dexvil.algos.bc import TrainConfig, train_bc
-    from dexvil.collect import CollectConfig, collect
-    from dexvil.evaluate import record_video
-    from dexvil.experts import load_expert
-    from dexvil.jsonio import write_json
-    from dexvil.plots import plot_learning_curve
-    from dexvil.policy import StudentPolicy, read_run_config
-
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    start = time.perf_counter()
-    print(f"[1/5] fetching and verifying the {args.task} expert")
-    load_expert(args.task)
-    dataset = out / f"{args.task}_{args.size}px.hdf5"
-    print(f"[2/5] collecting {args.demos} expert demonstrations at {args.size}×{args.size} into {dataset}")
-    collected = collect(CollectConfig(task=args.task, episodes=args.demos, out=dataset, size=args.size,
-                                      workers=args.workers))
-    run = out / "bc_run"
-    shutil.rmtree(run, ignore_errors=True)
-    print(f"[3/5] behaviour cloning (the paper's network, 3 frames, touch + proprio), {args.epochs} epochs, "
-          f"then the student on {args.eval_episodes} held-out episodes (seeds 10000+)")
-    trained = train_bc(dataset=dataset, out=run, config=TrainConfig(
-        epochs=args.epochs, max_minutes=args.minutes, seed=args.seed, eval_episodes=args.eval_episodes,
-        eval_workers=args.workers))
-    print("[4/5] writing the video and the learning curve")
-    config = read_run_config(run)
-    student = StudentPolicy.load(run)
-    video = record_video(config.env, student, range(10000, 10000 + 3), out / f"{args.task}_student.mp4")
-    curve = plot_learning_curve(run, out / "learning_curve.png")
-    low, high = trained.success_ci95
-    minutes = (time.perf_counter() - start) / 60
-    paragraph = (
-        f"dexvil demo: a visuomotor policy for {args.task} learned by behaviour cloning from "
-        f"{collected.kept} expert demonstrations ({args.size}×{args.size} vil_camera frames, 3-frame stacks, "
-        f"proprioception and binary touch). After {trained.epochs} epochs ({trained.train_seconds / 60:.1f} min of "
-        f"training on {'the GPU' if config.train.get('device') == 'cuda' else 'this machine'}), the student succeeds on "
-        f"{trained.success_rate:.0%} of {trained.eval_episodes} held-out episodes (95% CI {low:.0%}-{high:.0%}); the "
-        f"expert it imitates succeeds on {collected.source_success_rate or 1.0:.0%} of its demonstrations. "
-        f"The whole demo took {minutes:.1f} min. Video: {video}; learning curve: {curve}; run: {run}."
-    )
-    (out / "summary.md").write_text(paragraph + "\n")
-    write_json(out / "summary.json", {
-        "task": args.task, "demos": collected.kept, "size": args.size, "epochs": trained.epochs,
-        "train_seconds": trained.train_seconds, "success_rate": trained.success_rate,
-        "success_ci95": trained.success_ci95, "episodes": trained.eval_episodes, "minutes": minutes})
-    print(f"[5/5] summary (also in {out / 'summary.md'}):")
-    print(paragraph)
+    run_demo(build(DemoConfig, args))
     return 0
 
 
@@ -469,17 +422,10 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
                        help="with --executor ray: GPUs each run declares (e.g. 0.25 packs 4 runs per GPU)")
     repro.set_defaults(handler=_reproduce)
 
+    from dexvil.demo import DemoConfig
+
     demo = commands.add_parser("demo", help="end to end on a small default: expert, demonstrations, BC, evaluation, video")
-    demo.add_argument("--task", default="door", choices=list(TASKS), help="task (default: door)")
-    demo.add_argument("--demos", type=int, default=100, help="expert demonstrations to collect (default: 100)")
-    demo.add_argument("--size", type=int, default=64, help="camera frame size in pixels (default: 64, the demo's "
-                      f"small job; {FRAME_SIZE} elsewhere)")
-    demo.add_argument("--epochs", type=int, default=4, help="training epochs (default: 4, ~30 s each on 2 cores)")
-    demo.add_argument("--minutes", type=float, help="stop training after the epoch that crosses this many minutes")
-    demo.add_argument("--eval-episodes", type=int, default=50, help="held-out evaluation episodes (default: 50)")
-    _workers_argument(demo, "parallel worker processes")
-    demo.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
-    demo.add_argument("--out", default="demo", help="output folder (default: demo/)")
+    add_flags(demo, DemoConfig)
     demo.set_defaults(handler=_demo)
 
 
