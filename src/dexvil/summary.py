@@ -68,7 +68,7 @@ def measured_cells(runs: Sequence[dict]) -> list[str]:
     runs = sorted(runs, key=lambda r: r["seed"])
     test = cell(runs, "test")
     validation = final_cell(runs) if test is None else cell(runs, "validation")
-    per_seed = [r.get("test") or final_evaluation(r) or {"success_rate": r["success_rate"]} for r in runs]
+    per_seed = [final_evaluation(r) or {"success_rate": r["success_rate"]} for r in runs]
     expert = [r["test"]["expert_success_rate"] for r in runs if "test" in r]
     minutes = sorted(r["wall_seconds"] / 60 for r in runs)
     wall = f"{minutes[0]:.0f} min" if round(minutes[0]) == round(minutes[-1]) else \
