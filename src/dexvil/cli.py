@@ -230,7 +230,7 @@ def _eval(args: argparse.Namespace) -> int:
     from dexvil.policy import StudentPolicy, read_run_config
 
     config = read_run_config(Path(args.run))
-    shift = parse_factors(args.shift) if args.shift else ()
+    shift = parse_factors(args.shift)
     report = evaluate_run(Path(args.run), args.episodes, seed=args.seed, workers=args.workers, progress=not args.json,
                           shift=shift, shift_level=args.level)
     if args.video:
@@ -376,7 +376,7 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
     evaluate_run.add_argument("--episodes", type=int, default=100, help="held-out episodes (default: 100)")
     _workers_argument(evaluate_run, "parallel worker processes")
     evaluate_run.add_argument("--seed", type=int, default=10000, help="first seed (default: 10000, unseen in collection)")
-    evaluate_run.add_argument("--shift", metavar="FACTOR[,FACTOR…]",
+    evaluate_run.add_argument("--shift", default="", metavar="FACTOR[,FACTOR…]",
                               help="visual shifts drawn at each reset, the physics unchanged: " + ", ".join(FACTORS)
                               + " or all (dexvil.shifts)")
     evaluate_run.add_argument("--level", default="easy", choices=LEVELS, help="how far the shifts go (default: easy)")

@@ -47,7 +47,7 @@ class CollectConfig:
     def env_config(self) -> EnvConfig:
         # Touch is stored raw (binary = raw > 0 is derived when reading); frames are stacked when reading.
         return EnvConfig(task=self.task, camera=self.cameras[0], size=self.size, frames=1, touch="raw",
-                         quality=self.quality, shift=parse_factors(self.randomize) if self.randomize else (),
+                         quality=self.quality, shift=parse_factors(self.randomize),
                          shift_level=self.randomize_level)
 
     def env_args(self) -> dict:
@@ -140,5 +140,5 @@ def _check(config: CollectConfig) -> None:
     if config.action_noise < 0:
         raise ConfigError(f"Action noise is a standard deviation (>= 0), got {config.action_noise}.")
     TRAIN.check(config.seed, config.episodes, "The collection")
-    config.env_config()  # a clear error for an unknown shift factor or level, before anything is written
+    config.env_config()  # a clear error for an unknown shift factor, before anything is written
     check_choice(Level, config.randomize_level, "shift level")

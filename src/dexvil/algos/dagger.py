@@ -114,7 +114,7 @@ def run_dagger(
                                cameras=cameras, size=config.size, seed=config.seed, variant=config.variant)
     if config.rounds < 1 or config.episodes_per_round < 1 or config.epochs_per_round < 1:
         raise ConfigError("rounds, episodes per round and epochs per round must each be at least 1.")
-    parse_factors(config.randomize or ())  # an unknown shift factor is refused before any rollout
+    parse_factors(config.randomize)  # an unknown shift factor is refused before any rollout
     start = time.perf_counter() - (history[-1].wall_seconds if history else 0.0)
     try:
         for round_index in range(len(history), config.rounds):
@@ -187,7 +187,7 @@ def _roll_out(config: DaggerConfig, collection: CollectConfig, expert, round_ind
         actor = StudentPolicy.load(out)
     frames = read_run_config(out).env.frames if (out / "config.json").exists() else options.frames
     env = EnvConfig(task=config.task, camera=config.camera, size=config.size, frames=frames, touch="raw",
-                    shift=parse_factors(config.randomize) if config.randomize else (),
+                    shift=parse_factors(config.randomize),
                     shift_level=config.randomize_level)
     others = tuple(camera for camera in collection.cameras if camera != config.camera)
     spec = RecordSpec(actor=actor, labeller=expert, cameras=(config.camera, *others), beta=beta,
