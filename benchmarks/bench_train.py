@@ -22,6 +22,11 @@ in this run, so ratios are comparable; the machine is shared, absolute figures m
   sampler on the encode-once path, other windows, batch 256, `torch.compile`
   (inductor), and the share of a step spent converting uint8 frames to float.
 - **layers**: each convolution's forward + backward in channels_last vs contiguous.
+- **policies**: each policy class (`--policy`: the paper's `visuomotor`, `diffusion`, `act`, at their
+  defaults) through the one training loop's step (`model.training_loss` on a windows batch of 64, Adam),
+  samples/s at 1 and 2 threads, and `StudentPolicy.act`'s mean latency per env step (1 thread; a chunking
+  class predicts a chunk every `action_steps` steps, or every step when it ensembles), each beside the
+  paper's network in the same run (`x paper`).
 - **act**: per-step latency of `StudentPolicy.act` (1 thread, as in workers): `before`
   (the whole stack in channels_last, as dexvil acted before), the whole stack in the
   weights' layout, and only the new frame; held-out evaluation episodes/s with 2
@@ -44,6 +49,7 @@ from torch import nn
 from torch.utils.flop_counter import FlopCounterMode
 
 from dexvil.collect import CollectConfig, collect
+from dexvil.config import MODELS
 from dexvil.data.dataset import DemoDataset, sample_order
 from dexvil.memory import keep_freed_memory
 from dexvil.models import ModelConfig, VisuomotorPolicy
@@ -234,6 +240,70 @@ def act_rows(data: DemoDataset, encoder: str, steps: int = 200, repeats: int = 1
              "act_ms": 1000 * statistics.median(times[name])} for name, _, _ in ACTING]
 
 
+POLICIES = ("visuomotor", "diffusion", "act")
+
+
+def policy_model(data: DemoDataset, policy: str) -> torch.nn.Module:
+    """A policy class at its defaults, for the task's shapes and the data's frames, with the data's statistics."""
+    spec, kind = get_task(TASK), MODELS.get(policy)
+    observation = {"image_size": data.env_args["size"], "proprio_dim": spec.proprio_dim,
+                   "touch_dim": len(spec.touch_sensors), "action_dim": spec.action_dim}
+    model = kind.build(kind.compose(observation, {}))
+    model.set_stats(data.stats)
+    return model.to(data.device, memory_format=torch.channels_last).train()
+
+
+def policy_rows(data: DemoDataset, steps: int, threads_list: tuple[int, ...], act_steps: int = 48,
+                repeats: int = 3) -> list[dict]:
+    """Training samples/s (windows batches of 64) and acting ms per env step of each policy class."""
+    rows = []
+    frames = data.frame_batch(torch.arange(act_steps + 3))["frames"].numpy()
+    sample = data[0]
+    observations = [{"rgb": frames[t : t + 3], "proprio": sample["proprio"].numpy(), "touch": sample["touch"].numpy()}
+                    for t in range(act_steps)]
+    for policy in POLICIES:
+        row: dict = {"policy": policy, "size": data.env_args["size"], "batch": 64}
+        for threads in threads_list:
+            torch.set_num_threads(threads)
+            torch.manual_seed(0)
+            model = policy_model(data, policy)
+            optimizer = torch.optim.Adam(model.parameters(), lr=3e-4)
+
+            def step(indices: torch.Tensor) -> None:
+                loss = model.training_loss(data.frame_batch(indices, model.horizon))
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+
+            row[f"samples_per_s_{threads}"] = 64 / time_steps(step, batches(data, "windows", 16, 64, steps + 2))
+        torch.set_num_threads(1)
+        student = StudentPolicy(model.eval())
+        passes = []
+        for _ in range(repeats):
+            student.reset()
+            start = time.perf_counter()
+            for obs in observations:
+                student.act(obs)
+            passes.append((time.perf_counter() - start) / act_steps)
+        rows.append({**row, "act_ms": 1000 * statistics.median(passes),
+                     "parameters": sum(p.numel() for p in model.parameters())})
+    return rows
+
+
+def print_policies(rows: list[dict], threads_list: tuple[int, ...]) -> None:
+    print("\n## policies (door, windows batches of 64, Adam; acting: 1 thread, mean over an episode's steps)\n")
+    paper = {row["size"]: row for row in rows if row["policy"] == "visuomotor"}
+    print("| policy | size | parameters | " + " | ".join(f"train samples/s, {t} thread{'s' * (t > 1)} | x paper"
+                                                      for t in threads_list) + " | act ms/step | x paper |")
+    print("|---|---:|---:|" + "---:|---:|" * len(threads_list) + "---:|---:|")
+    for row in rows:
+        base = paper[row["size"]]
+        rates = [(row[f"samples_per_s_{t}"], base[f"samples_per_s_{t}"]) for t in threads_list]
+        trains = " | ".join(f"{rate:.0f} | {rate / paper_rate:.2f}×" for rate, paper_rate in rates)
+        print(f"| {row['policy']} | {row['size']} | {row['parameters'] / 1e6:.2f} M | {trains} | {row['act_ms']:.2f} "
+              f"| {row['act_ms'] / base['act_ms']:.2f}× |")
+
+
 def eval_rows(data: DemoDataset, episodes: int) -> list[dict]:
     model = acting_model(data, "flatten")
     env = EnvConfig(task=TASK, size=data.env_args["size"])
@@ -316,6 +386,7 @@ def print_tables(report: dict) -> None:
     if report["eval"]:
         print()
         print_acting(report["eval"], ("size",), "episodes_per_s", "eval episodes/s", lower_is_better=False)
+    print_policies(report["policies"], tuple(int(t) for t in limits))
 
 
 def print_acting(rows: list[dict], keys: tuple[str, ...], value: str, label: str, lower_is_better: bool) -> None:
@@ -337,16 +408,20 @@ def main() -> None:
     parser.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation row")
     parser.add_argument("--json", type=Path, help="also write the measurements as JSON")
     parser.add_argument("--headline-only", action="store_true", help="only the headline comparison")
+    parser.add_argument("--policies-only", action="store_true", help="only the policy classes' rows")
     parser.add_argument("--one", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
         return one_row(args.data, args.steps, args.one)
     sizes = (64,) if args.quick else (64, 128)
-    report: dict = {"train": [], "options": [], "act": [], "eval": [], "limit": {}, "layers": []}
+    threads_list = (2,) if args.quick else (1, 2)
+    if args.policies_only:
+        rows = [row for size in sizes for row in policy_rows(dataset(args.data, size), args.steps, threads_list)]
+        return print_policies(rows, threads_list)
+    report: dict = {"train": [], "options": [], "act": [], "eval": [], "limit": {}, "layers": [], "policies": []}
     report["headline"] = headline(args.data, sizes, args.steps)
     if args.headline_only:
         return print_tables(report)
-    threads_list = (2,) if args.quick else (1, 2)
     grid = [(encoder, size, batch, threads) for encoder in ("flatten", "spatial-softmax") for size in sizes
             for batch in (64, 128) for threads in threads_list]
     data = {size: dataset(args.data, size) for size in sizes}
@@ -386,6 +461,7 @@ def main() -> None:
             report["act"] += act_rows(data[size], encoder)
         if not args.quick:
             report["eval"] += eval_rows(data[size], args.eval_episodes)
+        report["policies"] += policy_rows(data[size], args.steps, threads_list)
     if args.json:
         args.json.write_text(json.dumps(report, indent=2) + "\n")
     print_tables(report)

@@ -8,6 +8,7 @@ import h5py
 import imageio.v2 as imageio
 import pytest
 import torch
+from PIL import Image, ImageSequence
 from tensorboard_events import tensorboard_images, tensorboard_scalars
 
 from dexvil.algos.bc import PolicyOptions, TrainConfig, TrainingDiverged, scheduled_lr, train_bc
@@ -91,7 +92,7 @@ def test_nan_loss_stops_with_the_checkpoint_intact(door_dataset, tmp_path):
 
 def test_options_reach_the_model(door_dataset, tmp_path):
     run = tmp_path / "options"
-    options = PolicyOptions(camera="fixed", frames=2, fusion="early", touch=False, loss="mse")
+    options = PolicyOptions(camera="fixed", frames=2, fusion="early", touch=False, policy_options={"loss": "mse"})
     train_bc(dataset=door_dataset, out=run, options=options,
              config=TrainConfig(epochs=1, batch_size=64, augment="shift"), progress=False)
     config = read_run_config(run)
@@ -117,7 +118,11 @@ def test_cli_train_eval_video_and_plot(door_dataset, tmp_path, capsys):
     report = json.loads(capsys.readouterr().out)
     assert report["episodes"] == 2 and report["seeds"] == [10000, 10001] and len(report["per_episode"]) == 2
     frames = imageio.mimread(video)
-    assert len(frames) == 200 and all(frame.shape == frames[0].shape for frame in frames), "one per step of door"
+    assert all(frame.shape == frames[0].shape for frame in frames)
+    # One frame per step of door; Pillow merges identical consecutive frames into one of their summed duration.
+    with Image.open(video) as gif:
+        durations = [gif.info["duration"] for _ in ImageSequence.Iterator(gif)]
+    assert sum(durations) == pytest.approx(200 * 20, abs=len(durations)), "200 steps of 20 ms (50 fps)"
     assert (run / "eval_seed10000_n2.json").is_file()
     assert not (run / "tensorboard").exists(), "TensorBoard only with --log tensorboard"
     assert main(["eval", str(run), "--episodes", "1", "--video", str(tmp_path / "student.avi")]) == 2

@@ -1,4 +1,5 @@
-"""Extending dexvil from outside the package: a toy algorithm with its own model type, and a toy encoder.
+"""Extending dexvil from outside the package: a toy algorithm with its own model type, a toy encoder, a toy
+policy class and a toy task.
 
 Each plugs in with one registration line, then trains, saves, loads and evaluates through dexvil's own
 paths (the CLI's generated `train` subcommand, config.json, the checkpoint loader, parallel evaluation).
@@ -19,9 +20,10 @@ from torch import nn
 
 from dexvil.algos import TrainResult, algorithm_options, register_algorithm
 from dexvil.cli import main
-from dexvil.config import register_model, write_run_config
+from dexvil.config import ObservationConfig, register_model, write_run_config
 from dexvil.data.hdf5 import completed_demos, open_hdf5
 from dexvil.encoders import register_encoder
+from dexvil.models import FrameStudent
 from dexvil.policy import load_model, save_checkpoint
 from dexvil.registration import register_task
 from dexvil.tasks import TASKS
@@ -95,6 +97,46 @@ def average_pool_encoder(in_channels: int, image_size: int, channels: tuple[int,
 register_encoder("average-pool", average_pool_encoder, AveragePoolOptions, summary="one convolution, pooled 2×2")
 
 
+# ---------------------------------------------------------------------------------- a toy policy class
+@dataclass(frozen=True)
+class LinearChunkOptions:
+    horizon: int = 2
+    """diffusion, act: actions per predicted chunk (the dataset pads chunks at an episode's end)"""
+    action_steps: int = 2
+    """diffusion, act: actions executed from each chunk before the next is predicted (receding horizon;
+    default: half the horizon)"""
+    hidden: int = 8
+    """linear-chunk: width of its one hidden layer"""
+
+
+@dataclass(frozen=True)
+class LinearChunkConfig(LinearChunkOptions, ObservationConfig):
+    type: ClassVar[str] = "linear-chunk"
+
+
+class LinearChunkPolicy(FrameStudent):
+    """A chunk of actions from the fused features by a two-layer MLP, trained by MSE."""
+
+    def __init__(self, config: LinearChunkConfig) -> None:
+        super().__init__(config)
+        self.mlp = nn.Sequential(nn.Linear(self.fused_dim, config.hidden), nn.ReLU(),
+                                 nn.Linear(config.hidden, config.horizon * config.action_dim))
+
+    def _chunks(self, encoded, proprio, touch):
+        return self.mlp(self.fuse_encoded(encoded, proprio, touch)).reshape(len(encoded), self.horizon, -1)
+
+    def training_loss(self, batch):
+        chunks = self._chunks(self.encode(batch["frames"], batch["stacks"]), batch["proprio"], batch.get("touch"))
+        return (chunks - self.normalise_action(self.action_chunks(batch))).pow(2).mean()
+
+    def actions(self, encoded, proprio, touch):
+        return self.unnormalise_action(self._chunks(encoded, proprio, touch))
+
+
+register_model("linear-chunk", LinearChunkConfig, LinearChunkPolicy, LinearChunkOptions,
+               summary="a two-layer MLP's chunk of actions")
+
+
 # ----------------------------------------------------------------------------------------- tests
 def test_a_toy_algorithm_trains_saves_loads_and_evaluates_through_the_cli(door_dataset, tmp_path, capsys):
     run = tmp_path / "mean"
@@ -140,6 +182,22 @@ def test_an_encoder_option_given_to_another_encoder_is_refused(door_dataset, tmp
 
 
 # ----------------------------------------------------------------------- a task from outside
+def test_a_toy_policy_class_trains_resumes_and_evaluates_with_workers(door_dataset, tmp_path, capsys):
+    run = tmp_path / "chunk"
+    common = ["train", "bc", "--dataset", str(door_dataset), "--out", str(run), "--policy", "linear-chunk",
+              "--hidden", "6", "--horizon", "4", "--batch-size", "32", "--workers", "2", "--eval-episodes", "1"]
+    assert main([*common, "--epochs", "1"]) == 0
+    assert main([*common, "--epochs", "2", "--resume"]) == 0
+    config, model = load_model(run)
+    assert isinstance(model, LinearChunkPolicy) and (config.model.hidden, model.horizon) == (6, 4)
+    assert [json.loads(line)["epoch"] for line in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2]
+    capsys.readouterr()
+    assert main(["eval", str(run), "--episodes", "2", "--workers", "2", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["episodes"] == 2
+    assert main(["train", "bc", "--dataset", str(door_dataset), "--out", str(tmp_path / "x"), "--hidden", "6"]) == 2
+    assert "--hidden is not an option of the visuomotor policy" in capsys.readouterr().err
+
+
 def test_a_task_registered_outside_the_package_collects_trains_evaluates_and_exports(tmp_path, monkeypatch, request,
                                                                                      session_cache, capsys):
     """tests/toy_task.py registers `door-quick`; worker processes import it through $DEXVIL_PLUGINS."""

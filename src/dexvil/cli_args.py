@@ -1,7 +1,7 @@
 """argparse flags built from config dataclasses: one flag per field, its docstring the help, its default the field's.
 
 A field's type picks the flag's kind: bool (`--x`, or `--no-x` when it defaults to True), `Literal[...]`
-(choices), int/float/str and `X | None`; a nested dataclass contributes its own fields. Metadata may
+(choices), int/float/str, `tuple[int, ...]` (comma-separated) and `X | None`; a nested dataclass contributes its own fields. Metadata may
 rename the flag ("flag"), map choices to values ("choices": {"jsonl": False, ...}), or name a parser
 ("parse": "workers" takes a number or auto, auto by default on the command line). A field named by
 several parts (`--seed` of a DAgger config and of its trainer) is one flag that sets all of them.
@@ -105,12 +105,26 @@ def _add(parser: Any, field: Field, hint: Any, name: str, doc: str, suppress_def
             extra = {"action": "store_true"}
     elif typing.get_origin(_base(hint)) is typing.Literal:
         extra = {"choices": list(typing.get_args(_base(hint)))}
+    elif typing.get_origin(_base(hint)) is tuple:
+        extra = {"type": _comma_separated(typing.get_args(_base(hint))[0]), "metavar": "N,N,…"}
+        default = ",".join(map(str, default)) if isinstance(default, tuple) else default
     else:
         extra = {"type": _base(hint)}
     shown = "" if default in (None, MISSING) or extra.get("action") else f" (default: {default})"
     parser.add_argument(flag, dest=name, help=(doc or name).replace("%", "%%") + shown,
                         default=argparse.SUPPRESS if suppress_default else (None if default is MISSING else default),
                         **extra)
+
+
+def _comma_separated(item: type):
+    """A parser of "a,b,c" into a tuple of `item`s."""
+    def parse(text: str) -> tuple:
+        try:
+            return tuple(item(value) for value in text.split(","))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected comma-separated {item.__name__}s, got {text!r}") from None
+
+    return parse
 
 
 def build(cls: type, namespace: argparse.Namespace, *, overrides: Mapping[str, Any] | None = None) -> Any:

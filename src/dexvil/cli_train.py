@@ -55,7 +55,8 @@ def config_defaults(path: Path, algorithm: str) -> dict:
         raise ConfigError(f"{path} is a {run.algo} run, not {algorithm}: run `dexvil train {run.algo} --config {path}`.")
     registered = ALGORITHMS.get(run.algo)
     parts = (registered.config, run.algo_config), (PolicyOptions, asdict(run.options())), (registered.trainer, run.train)
-    return {**flag_values(*parts), **dict(run.model.encoder_options)}
+    options = run.options()
+    return {**flag_values(*parts), **dict(options.encoder_options), **dict(options.policy_options)}
 
 
 def train_command(args: argparse.Namespace) -> int:
@@ -78,33 +79,35 @@ def _run_config(args: argparse.Namespace):
     """The composed run config of `dexvil train ALGORITHM`'s flags (on top of --config's, when given)."""
     from dexvil.algos import ALGORITHMS, compose
     from dexvil.cli_args import build
-    from dexvil.config import PolicyOptions
+    from dexvil.config import MODELS, PolicyOptions
     from dexvil.encoders import ENCODERS
 
     algorithm = ALGORITHMS.get(args.algorithm)
-    encoder = ENCODERS.get(args.encoder)
-    options = {name: getattr(args, name) for name in _field_names(encoder.options) if hasattr(args, name)}
-    stray = sorted(name for name in _encoder_option_names() if hasattr(args, name) and name not in options)
-    if stray:
-        raise ConfigError(f"--{stray[0].replace('_', '-')} is not an option of the {args.encoder} encoder.")
+    chosen = {"encoder": (ENCODERS.get(args.encoder), ENCODERS), "policy": (MODELS.get(args.policy), MODELS)}
+    own = {}
+    for part, (entry, registry) in chosen.items():
+        own[part] = {name: getattr(args, name) for name in _field_names(entry.options) if hasattr(args, name)}
+        stray = sorted(name for name in _option_names(registry) if hasattr(args, name) and name not in own[part])
+        if stray:
+            raise ConfigError(f"--{stray[0].replace('_', '-')} is not an option of the {entry.name} {part}.")
     try:
         return compose(algorithm.name, build(algorithm.config, args),
-                       build(PolicyOptions, args, overrides={"encoder_options": options}),
+                       build(PolicyOptions, args, overrides={"encoder_options": own["encoder"],
+                                                             "policy_options": own["policy"]}),
                        build(algorithm.trainer, args))
     except argparse.ArgumentTypeError as error:
         raise ConfigError(f"dexvil train {algorithm.name}: {error}.") from None
 
 
-def _field_names(cls: type) -> list[str]:
+def _field_names(cls: type | None) -> list[str]:
     from dataclasses import fields
 
-    return [field.name for field in fields(cls)]
+    return [] if cls is None else [field.name for field in fields(cls)]
 
 
-def _encoder_option_names() -> set[str]:
-    from dexvil.encoders import ENCODERS
-
-    return {name for encoder in ENCODERS for name in _field_names(ENCODERS.get(encoder).options)}
+def _option_names(registry) -> set[str]:
+    """Every option name of a registry's entries (encoders, policy classes)."""
+    return {name for entry in registry for name in _field_names(registry.get(entry).options)}
 
 
 def _without_option(argv: list[str], option: str) -> list[str]:
@@ -124,7 +127,7 @@ def add_train_parser(commands: argparse._SubParsersAction) -> dict[str, argparse
     """`dexvil train ALGORITHM`: one subcommand per registered algorithm, flags built from its dataclasses."""
     from dexvil.algos import ALGORITHMS
     from dexvil.cli_args import add_flags
-    from dexvil.config import PolicyOptions
+    from dexvil.config import MODELS, PolicyOptions
     from dexvil.encoders import ENCODERS
 
     train = commands.add_parser("train", help="train a visuomotor policy: " + ", ".join(ALGORITHMS.names()),
@@ -144,9 +147,11 @@ def add_train_parser(commands: argparse._SubParsersAction) -> dict[str, argparse
                                 "or gloo on CPU); --batch-size is the global batch. Under torchrun, leave this out")
         taken = add_flags(parser.add_argument_group(f"{name} options"), algorithm.config)
         add_flags(parser.add_argument_group("student (what it sees, how it is built)"), PolicyOptions, taken=taken)
-        encoder_group = parser.add_argument_group("encoder options (each applies to its own encoder)")
-        for encoder in ENCODERS:
-            add_flags(encoder_group, ENCODERS.get(encoder).options, taken=taken, suppress_default=True)
+        for registry, part in ((MODELS, "policy"), (ENCODERS, "encoder")):
+            group = parser.add_argument_group(f"{part} options (each applies to the {part} it names)")
+            for entry in (registry.get(name) for name in registry):
+                if entry.options is not None:
+                    add_flags(group, entry.options, taken=taken, suppress_default=True)
         add_flags(parser.add_argument_group(f"trainer ({algorithm.trainer.__name__})"), algorithm.trainer,
                   skip=algorithm.unused, taken=taken)
         parser.set_defaults(handler=train_command, ddp=1)

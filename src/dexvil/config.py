@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from dexvil.choices import Augment, Device, Fusion, Loss, LrSchedule, Precision, Quality, Sampler, TouchMode
+from dexvil.choices import check as check_choice
 from dexvil.shifts import Level
 from dexvil.encoders import ENCODERS, default_options
 from dexvil.errors import ConfigError, DexvilError
@@ -56,8 +57,14 @@ class EnvConfig:
 
 @dataclass(frozen=True)
 class PolicyOptions:
-    """What the student sees and how it is built."""
+    """What the student sees and how it is built: the observation encoder every policy class shares, and the
+    policy class with its own options."""
 
+    policy: str = "visuomotor"
+    """policy class, a registered name: visuomotor (the paper's network: one Gaussian action), diffusion (a
+    denoised chunk of actions), act (a transformer's chunk of actions, temporally ensembled)"""
+    policy_options: Mapping[str, Any] = field(default_factory=dict)
+    """the policy class's own options (its options dataclass's fields; the CLI shows them as flags)"""
     camera: str | None = None
     """camera to learn from (default: the dataset's first; vil_camera for new rollouts)"""
     frames: int = 3
@@ -68,8 +75,6 @@ class PolicyOptions:
     """feed the 21 binary touch sensors"""
     proprio: bool = True
     """feed proprioception"""
-    loss: Loss = "nll"
-    """nll: Gaussian NLL with learned log-std (the authors'); mse"""
     encoder: str = "flatten"
     """image encoder per frame, a registered name (dexvil.encoders): flatten (the paper's CNN), spatial-softmax"""
     encoder_options: Mapping[str, Any] = field(default_factory=dict)
@@ -131,10 +136,11 @@ class TrainConfig(RunSettings):
 
 
 @dataclass(frozen=True)
-class ModelConfig:
-    """Shapes and options of a `VisuomotorPolicy` (stored in a checkpoint's config.json)."""
+class ObservationConfig:
+    """What every policy class's network sees and how its observation encoder is built: the shapes of the
+    task, the frame stack, the per-frame encoder and the fused features (stored in config.json)."""
 
-    type: ClassVar[str] = "visuomotor"
+    type: ClassVar[str] = ""
     image_size: int
     proprio_dim: int
     touch_dim: int
@@ -149,21 +155,15 @@ class ModelConfig:
     batch_norm: bool = True
     """The paper's; False: without it (a network whose training step does not depend on how a batch is split)."""
     feature_dim: int = 200
-    hidden_dim: int = 128
-    """Width of the fused layer is hidden_dim + the proprio and touch sizes (the authors' 128 + p)."""
     dropout: float = 0.2
     """Before the feature layer of an encoder whose output takes dropout (not keypoint coordinates)."""
-    loss: str = "nll"
     encoder: str = "flatten"
     """A registered encoder (dexvil.encoders)."""
     encoder_options: Mapping[str, Any] = field(default_factory=dict)
     """The encoder's options; missing ones take its defaults."""
 
     def __post_init__(self) -> None:
-        if self.fusion not in ("late", "early"):
-            raise ConfigError(f"Unknown fusion {self.fusion!r}: choose one of late, early.")
-        if self.loss not in ("nll", "mse"):
-            raise ConfigError(f"Unknown loss {self.loss!r}: choose one of nll, mse.")
+        check_choice(Fusion, self.fusion, "fusion")
         if self.frames < 1:
             raise ConfigError(f"The policy needs at least 1 frame, got frames={self.frames}.")
         encoder = ENCODERS.get(self.encoder)
@@ -173,36 +173,96 @@ class ModelConfig:
         return asdict(self)
 
     @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> Any:
+        return cls(**{**values, "channels": tuple(values["channels"])})
+
+
+@dataclass(frozen=True)
+class VisuomotorOptions:
+    """The paper's network: a fully connected head on the fused features, one Gaussian action per step."""
+
+    loss: Loss = "nll"
+    """visuomotor: nll (Gaussian NLL with learned log-std, the authors'); mse"""
+    hidden_dim: int = 128
+    """visuomotor: width of the fused layer, plus the proprio and touch sizes (the authors' 128 + p)"""
+
+
+@dataclass(frozen=True)
+class ModelConfig(VisuomotorOptions, ObservationConfig):
+    """Shapes and options of a `VisuomotorPolicy`, the paper's network (stored in a checkpoint's config.json)."""
+
+    type: ClassVar[str] = "visuomotor"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_choice(Loss, self.loss, "loss")
+
+    @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> ModelConfig:
         values = dict(values)
         keypoints = values.pop("keypoints", None)  # before encoders had their own options
         if keypoints is not None and "encoder_options" not in values:
             values["encoder_options"] = {"keypoints": keypoints} if values.get("encoder") == "spatial-softmax" else {}
-        return cls(**{**values, "channels": tuple(values["channels"])})
+        return super().from_dict(values)
 
 
 @dataclass(frozen=True)
 class ModelType:
-    """A registered network: its config dataclass (with `from_dict`, `as_dict`) and its torch module class."""
+    """A registered network: its config dataclass (with `from_dict`, `as_dict`), its torch module class and,
+    for a policy class that students are composed from (`PolicyOptions.policy`), its options dataclass.
+
+    Each may be given as "package.module:Name", imported on first use.
+    """
 
     name: str
-    config: type
+    config_class: type | str
     module: str | type
-    """The nn.Module class, built as module(config), or "package.module:Class"."""
+    """The nn.Module class, built as module(config)."""
+    options_class: type | str | None = None
+    """The dataclass of the options a user sets (a subset of the config's fields; None: not composable)."""
+    summary: str = ""
+
+    @property
+    def config(self) -> type:
+        return resolve(self.config_class)
+
+    @property
+    def options(self) -> type | None:
+        return None if self.options_class is None else resolve(self.options_class)
 
     def build(self, config: Any) -> Any:
         return resolve(self.module)(config)
+
+    def compose(self, observation: Mapping[str, Any], options: Mapping[str, Any]) -> Any:
+        """The config of a student of this class: the observation part and its own options (missing ones take
+        their defaults; one it does not have gets a sentence)."""
+        if self.options is None:
+            raise ConfigError(f"The {self.name} model type has no options dataclass: students are not composed "
+                              "from it (its algorithm builds its own).")
+        known = {item.name for item in fields(self.options)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ConfigError(f"The {self.name} policy has no option {', '.join(unknown)}"
+                              f"{': its options are ' + ', '.join(sorted(known)) if known else ''}.")
+        return self.config(**observation, **options)
 
 
 MODELS: Registry[ModelType] = Registry("model type")
 
 
-def register_model(name: str, config: type, module: str | type) -> ModelType:
-    """Make checkpoints whose config.json says `"type": name` loadable (the config class's `type` is `name`)."""
-    return MODELS.register(name, ModelType(name, config, module))
+def register_model(name: str, config: type | str, module: str | type, options: type | str | None = None, *,
+                   summary: str = "") -> ModelType:
+    """Make checkpoints whose config.json says `"type": name` loadable (the config class's `type` is `name`);
+    with `options`, also a policy class students are composed from (`--policy name` and its flags)."""
+    return MODELS.register(name, ModelType(name, config, module, options, summary))
 
 
-register_model("visuomotor", ModelConfig, "dexvil.models:VisuomotorPolicy")
+register_model("visuomotor", ModelConfig, "dexvil.models:VisuomotorPolicy", VisuomotorOptions,
+               summary="the paper's network: one Gaussian action per step")
+register_model("diffusion", "dexvil.networks.configs:DiffusionConfig", "dexvil.networks.diffusion:DiffusionPolicy",
+               "dexvil.networks.configs:DiffusionOptions", summary="a chunk of actions denoised by a 1-D U-Net")
+register_model("act", "dexvil.networks.configs:ChunkingConfig", "dexvil.networks.chunking:ChunkingTransformer",
+               "dexvil.networks.configs:ChunkingOptions", summary="a transformer's chunk of actions, ensembled")
 
 
 @dataclass(frozen=True)
@@ -236,12 +296,14 @@ class RunConfig:
                    dataset_env_args=values["dataset_env_args"], train=train, algo=algo.pop("name"), algo_config=algo)
 
     def options(self) -> PolicyOptions:
-        """The `PolicyOptions` this run's student was composed from (the paper's network only)."""
-        model = self.model
-        return PolicyOptions(camera=self.env.camera, frames=model.frames, fusion=model.fusion, touch=model.use_touch,
-                             proprio=model.use_proprio, loss=model.loss, encoder=model.encoder,
-                             encoder_options=dict(model.encoder_options), dropout=model.dropout,
-                             batch_norm=model.batch_norm)
+        """The `PolicyOptions` this run's student was composed from."""
+        model, registered = self.model, MODELS.get(self.model.type)
+        own = {} if registered.options is None else {item.name: getattr(model, item.name)
+                                                     for item in fields(registered.options)}
+        return PolicyOptions(policy=model.type, policy_options=own, camera=self.env.camera, frames=model.frames,
+                             fusion=model.fusion, touch=model.use_touch, proprio=model.use_proprio,
+                             encoder=model.encoder, encoder_options=dict(model.encoder_options),
+                             dropout=model.dropout, batch_norm=model.batch_norm)
 
 
 def compose_run_config(algo: str, algo_config: Any, options: PolicyOptions, train: Any, env_args: Mapping[str, Any],
@@ -254,12 +316,12 @@ def compose_run_config(algo: str, algo_config: Any, options: PolicyOptions, trai
 
         raise DatasetError(f"The dataset has no {camera!r} images: it holds {', '.join(env_args['cameras'])}.")
     spec = get_task(env_args["task"])
-    model = ModelConfig(image_size=env_args["size"], proprio_dim=spec.proprio_dim, touch_dim=len(spec.touch_sensors),
-                        action_dim=spec.action_dim, frames=options.frames, fusion=options.fusion,
-                        use_proprio=options.proprio, use_touch=options.touch, loss=options.loss,
-                        encoder=options.encoder, encoder_options={**default_options(options.encoder),
-                                                                  **options.encoder_options},
-                        dropout=options.dropout, batch_norm=options.batch_norm)
+    observation = {"image_size": env_args["size"], "proprio_dim": spec.proprio_dim,
+                   "touch_dim": len(spec.touch_sensors), "action_dim": spec.action_dim, "frames": options.frames,
+                   "fusion": options.fusion, "use_proprio": options.proprio, "use_touch": options.touch,
+                   "encoder": options.encoder, "dropout": options.dropout, "batch_norm": options.batch_norm,
+                   "encoder_options": {**default_options(options.encoder), **options.encoder_options}}
+    model = MODELS.get(options.policy).compose(observation, options.policy_options)
     env = EnvConfig(task=spec.name, camera=camera, size=env_args["size"], frames=options.frames,
                     touch="binary" if options.touch else "off", proprio=options.proprio,
                     quality=env_args.get("quality", "fast"))

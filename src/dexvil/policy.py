@@ -25,7 +25,7 @@ from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from dexvil.config import MODELS, CheckpointError, RunConfig, read_run_config
 from dexvil.encoders import ENCODERS
-from dexvil.models import VisuomotorPolicy
+from dexvil.models import FrameStudent
 
 CHECKPOINT = "checkpoint"
 
@@ -104,26 +104,33 @@ def load_training_state(run: Path) -> tuple[dict, dict]:
 
 
 class StudentPolicy:
-    """Acts with the model's mean action on env observations (CPU inference, one thread in workers).
+    """Acts with a trained policy class on env observations (CPU inference, one thread in workers).
 
-    Any registered model type acts through `model(rgb, proprio, touch)` (normalised action means of a batch
-    of frame stacks) and `model.unnormalise_action`.
+    Any registered policy class acts through `model.encode` and `model.actions` (a chunk of `model.horizon`
+    actions; the paper's network: one, its mean). A chunk is executed by receding horizon (its first
+    `action_steps` actions, then a new chunk) or, where the config's `ensemble` m > 0, by temporal
+    ensembling (ACT's: a chunk at every step, and each step's action the average of every chunk's action for
+    it, weighted exp(−m·i) from the oldest, i = 0).
 
-    With late fusion, `act` encodes only the newest frame of each observation: it
-    keeps the features of the last frames it saw and reuses them when they are
-    the observation's older frames (compared pixel for pixel, so a reset or a new
-    seed without `reset()` never reuses a stale frame), with batch-norm folded into
-    the convolutions (a snapshot of the weights: make a new policy after training
-    further); `cache_frames=False` encodes the whole stack at every step. Touch is
-    binarised here (raw > 0, as the env's binary mode), so the student acts the
-    same in an env that reports raw touch values (DAgger's recorder).
+    With late fusion the student encodes only the newest frame of each observation: it keeps the features of
+    the last frames it encoded and reuses them when they are the observation's older frames (compared pixel
+    for pixel, so a reset or a new seed without `reset()` never reuses a stale frame), with batch-norm folded
+    into the convolutions (a snapshot of the weights: make a new policy after training further);
+    `cache_frames=False` encodes the whole stack each time. Touch is binarised here (raw > 0, as the env's
+    binary mode), so the student acts the same in an env that reports raw touch values (DAgger's recorder).
+    A policy class that samples (diffusion) draws from a generator reset with every episode, so an episode
+    depends on its seed alone.
     """
 
     def __init__(self, model: torch.nn.Module, cache_frames: bool = True) -> None:
         self.model = model.eval()
         self.device = next(itertools.chain(model.parameters(), model.buffers()), torch.zeros(())).device
-        self.cache_frames = cache_frames and isinstance(model, VisuomotorPolicy) and model.config.fusion == "late"
+        config = model.config
+        self.cache_frames = cache_frames and isinstance(model, FrameStudent) and config.fusion == "late"
         self._encoder = _fold_batch_norm(model.encoder) if self.cache_frames else None
+        self.horizon = getattr(model, "horizon", 1)
+        self.action_steps = getattr(config, "action_steps", 1)
+        self.ensemble = getattr(config, "ensemble", 0.0)
         self.reset()
 
     @classmethod
@@ -138,23 +145,39 @@ class StudentPolicy:
         return cls(copy)
 
     def reset(self) -> None:
-        """Forget the cached frames (a new episode)."""
+        """Forget the cached frames and the planned actions (a new episode)."""
         self._frames: np.ndarray | None = None
         self._features: torch.Tensor | None = None
+        self._planned: list[np.ndarray] = []  # receding horizon: the rest of the current chunk
+        self._chunks: list[np.ndarray] = []  # temporal ensembling: each chunk's actions from this step on
+        if hasattr(self.model, "generator"):
+            self.model.generator.manual_seed(0)
 
     def act(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
+        if self.ensemble > 0:
+            self._chunks = [chunk[1:] for chunk in self._chunks if len(chunk) > 1]
+            self._chunks.append(self._chunk(obs))
+            now = np.stack([chunk[0] for chunk in self._chunks])  # oldest chunk first
+            weights = np.exp(-self.ensemble * np.arange(len(now)))
+            return (weights @ now / weights.sum()).astype(np.float32)
+        if not self._planned:
+            self._planned = list(self._chunk(obs)[: self.action_steps])
+        return self._planned.pop(0)
+
+    def _chunk(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
+        """The model's chunk (horizon, A) for one observation."""
         # One observation: a single thread is faster than several that spin beside the renderer's (measured 4×).
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
         try:
             if self.cache_frames:
-                return self._act_on_new_frame(obs)
-            return self.act_batch({key: value[None] for key, value in obs.items() if key != "state"})[0]
+                return self._chunk_on_new_frame(obs)
+            return self.chunk_batch({key: value[None] for key, value in obs.items() if key != "state"})[0]
         finally:
             torch.set_num_threads(threads)
 
     @torch.inference_mode()
-    def _act_on_new_frame(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
+    def _chunk_on_new_frame(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
         rgb = np.asarray(obs["rgb"])
         if self._frames is not None and np.array_equal(self._frames[1:], rgb[:-1]):
             features = torch.cat([self._features[1:], self._encode(rgb[-1:])])
@@ -162,8 +185,7 @@ class StudentPolicy:
             features = self._encode(rgb)
         self._frames, self._features = rgb.copy(), features
         proprio, touch = self._side_inputs({key: obs[key][None] for key in ("proprio", "touch") if key in obs})
-        mean = self.model.head(self.model.fuse_encoded(features.reshape(1, -1), proprio, touch))
-        return self.model.unnormalise_action(mean.float()).cpu().numpy()[0]
+        return self.model.actions(features[None], proprio, touch).float().cpu().numpy()[0]
 
     def _encode(self, frames: np.ndarray) -> torch.Tensor:
         images = self.model.to_images(torch.as_tensor(frames, device=self.device))
@@ -175,12 +197,19 @@ class StudentPolicy:
         return (None if proprio is None else torch.as_tensor(np.asarray(proprio), device=self.device),
                 None if touch is None else (torch.as_tensor(np.asarray(touch), device=self.device) > 0).float())
 
-    @torch.inference_mode()
     def act_batch(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
-        """Actions for a batch of observations, each frame stack encoded in full (no cache)."""
+        """The first action of each chunk (B, A) of a batch of observations (no chunk is kept)."""
+        return self.chunk_batch(obs)[:, 0]
+
+    @torch.inference_mode()
+    def chunk_batch(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
+        """The chunks (B, horizon, A) of a batch of observations, each frame stack encoded in full (no cache);
+        a model without `actions` (a plug-in's) gives its one action per observation (B, 1, A)."""
         rgb = torch.as_tensor(np.asarray(obs["rgb"]), device=self.device)
-        mean = self.model(rgb, *self._side_inputs(obs))
-        return self.model.unnormalise_action(mean.float()).cpu().numpy()
+        proprio, touch = self._side_inputs(obs)
+        if hasattr(self.model, "actions"):
+            return self.model.actions(self.model.encode(rgb), proprio, touch).float().cpu().numpy()
+        return self.model.unnormalise_action(self.model(rgb, proprio, touch).float()).cpu().numpy()[:, None]
 
     # Sent to worker processes as config + arrays (no pickled modules).
     def __getstate__(self) -> dict[str, Any]:

@@ -17,7 +17,8 @@ class RecordSpec:
 
     At each step the labeller's action is executed with probability `beta`,
     otherwise the actor's (DAgger's per-step mixture; beta=1 is pure expert
-    data). The label is recorded at every step, whoever acted.
+    data). The label is recorded at every step, whoever acted; the actor acts
+    at every step too (its action unused where the labeller's is executed).
     """
 
     actor: Policy
@@ -47,8 +48,10 @@ def record_episode(env: VisualHandEnv, spec: RecordSpec, seed: int) -> Episode:
     while not done:
         full_obs = {**obs, "state": info["state"]}
         label = spec.labeller.act(full_obs)
+        # The actor sees every step, whoever acts: a student that plans chunks keeps its plan in step.
+        own = label if spec.actor is spec.labeller else spec.actor.act(full_obs)
         expert_acts = spec.beta >= 1.0 or rng.random() < spec.beta
-        action = label if expert_acts or spec.actor is spec.labeller else spec.actor.act(full_obs)
+        action = label if expert_acts else own
         if spec.action_noise:
             action = action + spec.action_noise * rng.standard_normal(action.shape).astype(np.float32)
         rows["actions"].append(label)

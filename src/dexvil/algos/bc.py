@@ -112,8 +112,9 @@ def fit(
                              touch=run_config.env.touch, device=device)
     valid_data = _optional_split(dataset, run_config, device)
     model, optimizer, trainer = _model_and_optimizer(out, run_config, config, train_data, device, resume)
-    forward = DistributedDataParallel(model) if group.world > 1 else model
-    forward = torch.compile(forward) if config.compile else forward
+    objective = _Objective(model)
+    objective = DistributedDataParallel(objective) if group.world > 1 else objective
+    objective = torch.compile(objective) if config.compile else objective
     autocast = _autocast(device, config.precision)
     life = Lifecycle(out, run_config, config, main=group.is_main, progress=progress)
     epoch, step, train_seconds = trainer["epoch"], trainer["step"], trainer["train_seconds"]
@@ -121,7 +122,7 @@ def fit(
     with life.running(lambda: epoch):
         while epoch < config.epochs and not life.out_of_time(train_seconds):
             start = clock()
-            losses, lr = _train_epoch(forward, model, optimizer, train_data, config, group, autocast, epoch, step,
+            losses, lr = _train_epoch(objective, model, optimizer, train_data, config, group, autocast, epoch, step,
                                       schedule_from, out, life.progress)
             step += len(losses)
             train_seconds += clock() - start
@@ -178,7 +179,18 @@ def _model_and_optimizer(out: Path, run_config: RunConfig, config: TrainConfig, 
     return model, optimizer, trainer
 
 
-def _train_epoch(forward, model, optimizer, train_data: DemoDataset, config: TrainConfig, group, autocast,
+class _Objective(torch.nn.Module):
+    """The policy's training loss as a module's forward, so that DDP and torch.compile wrap it whole."""
+
+    def __init__(self, policy: torch.nn.Module) -> None:
+        super().__init__()
+        self.policy = policy
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        return self.policy.training_loss(batch)
+
+
+def _train_epoch(objective, model, optimizer, train_data: DemoDataset, config: TrainConfig, group, autocast,
                  epoch: int, step: int, schedule_from: int, out: Path, show: bool) -> tuple[list[float], float]:
     """One epoch's gradient steps; returns each step's loss and the last learning rate."""
     model.train()
@@ -196,13 +208,11 @@ def _train_epoch(forward, model, optimizer, train_data: DemoDataset, config: Tra
         lr = scheduled_lr(config, epoch + index / len(batches), schedule_from)
         for param_group in optimizer.param_groups:
             param_group["lr"] = lr
-        batch = train_data.frame_batch(indices)
-        frames = batch["frames"]
+        batch = train_data.frame_batch(indices, model.horizon)
         if config.augment == "shift":
-            frames = random_shift(frames, batch["frame_episodes"], 4, shifts)
+            batch["frames"] = random_shift(batch["frames"], batch["frame_episodes"], 4, shifts)
         with autocast():
-            mean = forward(frames, batch["proprio"], batch.get("touch"), stacks=batch["stacks"])
-        loss = model.loss(mean, batch["action"])
+            loss = objective(batch)
         if not torch.isfinite(loss):
             raise TrainingDiverged(
                 f"The loss became {loss.item()} at epoch {epoch + 1}, step {step + index}; the last checkpoint "
@@ -233,10 +243,9 @@ def _valid_loss(model: torch.nn.Module, data: DemoDataset | None, config: TrainC
     total, count = 0.0, 0
     for start in range(0, len(data), 4 * config.batch_size):
         indices = torch.arange(start, min(start + 4 * config.batch_size, len(data)))
-        batch = data.frame_batch(indices)
+        batch = data.frame_batch(indices, model.horizon)
         with autocast():
-            mean = model(batch["frames"], batch["proprio"], batch.get("touch"), stacks=batch["stacks"])
-        total += model.loss(mean, batch["action"]).item() * len(indices)
+            total += model.training_loss(batch).item() * len(indices)
         count += len(indices)
     return total / count
 

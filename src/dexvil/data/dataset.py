@@ -133,6 +133,8 @@ class DemoDataset(torch.utils.data.Dataset):
         self._tensors = {key: torch.from_numpy(value).to(self.device) for key, value in arrays.items()}
         self._stack = torch.from_numpy(frame_stack_indices(lengths, frames)).to(self.device)
         self._episode = torch.repeat_interleave(torch.arange(len(lengths)), torch.as_tensor(lengths)).to(self.device)
+        self._last = torch.repeat_interleave(torch.as_tensor(np.cumsum(lengths) - 1), torch.as_tensor(lengths))
+        self._last = self._last.to(self.device)
         self.frames = frames
 
     def _read(self, file, lengths: list[int]) -> dict[str, np.ndarray]:
@@ -178,14 +180,21 @@ class DemoDataset(torch.utils.data.Dataset):
         indices = indices.to(self.device)
         return {**self._per_sample(indices), "rgb": self._tensors["rgb"][self._stack[indices]]}
 
-    def frame_batch(self, indices: torch.Tensor) -> dict[str, torch.Tensor]:
+    def frame_batch(self, indices: torch.Tensor, horizon: int = 1) -> dict[str, torch.Tensor]:
         """A batch whose stacks share frames: `frames` (N, H, W, 3), the distinct frames of its stacks,
         `stacks` (B, frames) long rows into them, `frame_episodes` (N,) each frame's episode, and the
-        (B, ·) float32s of `batch`. `frames[stacks]` is `batch(indices)["rgb"]`."""
+        (B, ·) float32s of `batch`. `frames[stacks]` is `batch(indices)["rgb"]`.
+
+        `horizon` > 1 adds each sample's chunk of actions t … t + horizon − 1, `actions` (B, horizon, A),
+        padded past its episode's last step with that step's action (the hand holds still once it is done)."""
         indices = indices.to(self.device)
         rows, stacks = torch.unique(self._stack[indices], return_inverse=True)
-        return {**self._per_sample(indices), "frames": self._tensors["rgb"][rows], "stacks": stacks,
-                "frame_episodes": self._episode[rows]}
+        batch = {**self._per_sample(indices), "frames": self._tensors["rgb"][rows], "stacks": stacks,
+                 "frame_episodes": self._episode[rows]}
+        if horizon > 1:
+            ahead = indices[:, None] + torch.arange(horizon, device=self.device)[None]
+            batch["actions"] = self._tensors["action"][torch.minimum(ahead, self._last[indices][:, None])]
+        return batch
 
     def _per_sample(self, indices: torch.Tensor) -> dict[str, torch.Tensor]:
         """The (B, ·) float32s of a batch: proprio, touch (unless off) and action."""
