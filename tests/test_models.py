@@ -3,7 +3,6 @@
 import pytest
 import torch
 
-from dexvil.algos.bc import random_shift
 from dexvil.models import ModelConfig, SpatialSoftmax, VisuomotorPolicy
 
 
@@ -121,32 +120,6 @@ def test_spatial_softmax_policy_learns_where_a_small_dot_is():
     assert error < 0.03, f"mean error {error:.3f} of the [-1, 1] range (guessing the centre gives ~0.45)"
 
 
-def _shift_of(shifted: torch.Tensor, frame: torch.Tensor, pad: int) -> list[tuple[int, int]]:
-    """Every (dy, dx) within ±pad that turns `frame` into `shifted` (edges replicated)."""
-    side = frame.shape[0]
-    found = []
-    for dy in range(-pad, pad + 1):
-        for dx in range(-pad, pad + 1):
-            rows, cols = (torch.arange(side) + dy).clamp(0, side - 1), (torch.arange(side) + dx).clamp(0, side - 1)
-            if torch.equal(shifted, frame[rows][:, cols]):
-                found.append((dy, dx))
-    return found
-
-
-def test_random_shift_moves_each_group_together_within_the_bound():
-    frames = torch.randint(0, 256, (6, 16, 16, 3), dtype=torch.uint8, generator=torch.Generator().manual_seed(0))
-    groups = torch.tensor([4, 4, 4, 9, 9, 9])
-    frames[1] = frames[0]
-    seen = set()
-    for seed in range(30):
-        shifted = random_shift(frames, groups, 4, torch.Generator().manual_seed(seed))
-        assert shifted.shape == frames.shape and shifted.dtype == torch.uint8
-        assert torch.equal(shifted[0], shifted[1]), "the same shift for every frame of a group"
-        shifts = [_shift_of(shifted[i], frames[i], 4) for i in range(6)]
-        assert all(len(found) == 1 for found in shifts), "each frame is its original shifted by at most 4 px"
-        assert shifts[0] == shifts[2] and shifts[3] == shifts[5], "one shift per group"
-        seen |= {found[0] for found in shifts}
-    assert len(seen) > 20, "the shifts vary"
 
 
 @pytest.mark.parametrize("fusion,encoder", [("late", "flatten"), ("late", "spatial-softmax"), ("early", "flatten")])

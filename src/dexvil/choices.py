@@ -10,7 +10,7 @@ from dexvil.errors import ConfigError
 TouchMode = Literal["binary", "raw", "off"]
 Quality = Literal["fast", "paper"]
 Sampler = Literal["windows", "iid"]
-Augment = Literal["none", "shift"]
+Augment = Literal["none", "shift", "color", "shift+color"]
 LrSchedule = Literal["constant", "cosine"]
 Precision = Literal["auto", "fp32", "bf16"]
 Device = Literal["auto", "cpu", "cuda"]

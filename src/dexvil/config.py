@@ -125,7 +125,8 @@ class TrainConfig(RunSettings):
     precision: Precision = "auto"
     """auto: bf16 autocast on CUDA, fp32 on CPU (bf16 is 8× slower on CPUs without AMX/AVX512-BF16)"""
     augment: Augment = "none"
-    """shift: random ±4 px shifts of each sample's frames (DrQ); none, as in the paper"""
+    """shift: each sample's frames moved by its own random ±4 px (DrQ); color: its brightness, contrast and
+    saturation by ±30 %; shift+color: both; none, as in the paper (dexvil.augment)"""
     sampler: Sampler = "windows"
     """windows: batches of runs of --window consecutive steps, each distinct frame encoded once (~3× faster with
     late fusion); iid: independent samples"""

@@ -30,6 +30,7 @@ from dexvil.algos.configs import BCConfig
 from dexvil.choices import Augment, LrSchedule, Precision
 from dexvil.choices import check as check_choice
 from dexvil.algos.lifecycle import Lifecycle, open_run
+from dexvil.augment import augment_batch
 from dexvil.config import PolicyOptions, RunConfig, TrainConfig, from_fields, read_run_config
 from dexvil.data.dataset import DemoDataset, check_sampler, sample_order
 from dexvil.data.hdf5 import DatasetError, episode_lengths, open_hdf5
@@ -42,21 +43,6 @@ from dexvil.workers import available_cores
 
 class TrainingDiverged(DexvilError):
     """The loss stopped being finite."""
-
-
-def random_shift(frames: torch.Tensor, groups: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
-    """Shift frames (N, H, W, 3) by a random (dy, dx) in [-pad, pad] per group (N,), replicating edges.
-
-    Training groups a batch's frames by episode, so every frame of a sample's stack moves together.
-    """
-    _, height, width, _ = frames.shape
-    labels, group = torch.unique(groups, return_inverse=True)
-    dy = torch.randint(-pad, pad + 1, (len(labels),), generator=generator).to(frames.device)[group]
-    dx = torch.randint(-pad, pad + 1, (len(labels),), generator=generator).to(frames.device)[group]
-    rows = (torch.arange(height, device=frames.device)[None] + dy[:, None]).clamp(0, height - 1)
-    cols = (torch.arange(width, device=frames.device)[None] + dx[:, None]).clamp(0, width - 1)
-    index = torch.arange(len(frames), device=frames.device)[:, None, None]
-    return frames[index, rows[:, :, None], cols[:, None, :]]
 
 
 def train_bc(
@@ -196,7 +182,7 @@ def _train_epoch(objective, model, optimizer, train_data: DemoDataset, config: T
     model.train()
     # Seeded per epoch, so a resumed run takes the batches an uninterrupted one would (the same on every rank).
     order = sample_order(train_data, config.sampler, config.window, torch.Generator().manual_seed(config.seed + epoch))
-    shifts = torch.Generator().manual_seed(config.seed + epoch + 7919 * (group.rank + 1))
+    augmenting = torch.Generator().manual_seed(config.seed + epoch + 7919 * (group.rank + 1))
     # Each rank takes its contiguous share of each global batch (a last batch too small to share is dropped).
     batches = [order[i : i + config.batch_size].tensor_split(group.world)[group.rank]
                for i in range(0, len(order), config.batch_size) if len(order) - i >= group.world]
@@ -208,9 +194,7 @@ def _train_epoch(objective, model, optimizer, train_data: DemoDataset, config: T
         lr = scheduled_lr(config, epoch + index / len(batches), schedule_from)
         for param_group in optimizer.param_groups:
             param_group["lr"] = lr
-        batch = train_data.frame_batch(indices, model.horizon)
-        if config.augment == "shift":
-            batch["frames"] = random_shift(batch["frames"], batch["frame_episodes"], 4, shifts)
+        batch = augment_batch(train_data.frame_batch(indices, model.horizon), config.augment, augmenting)
         with autocast():
             loss = objective(batch)
         if not torch.isfinite(loss):
