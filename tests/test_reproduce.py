@@ -259,3 +259,33 @@ def test_robustness_scores_the_final_students_under_each_shift_and_all_at_once(s
     shutil.rmtree(out / "fig4" / "pen" / "bc" / "seed0" / "run")
     capsys.readouterr()
     assert main(argv) == 2 and "the student's run folder is needed" in capsys.readouterr().err
+
+
+def test_plans_the_few_demo_protocol():
+    runs = plan("few-demo", ("door",), 3)
+    assert [(r.name, r.seed) for r in runs if r.seed > 0] == [(name, seed) for name in ("visuomotor", "diffusion", "act")
+                                                              for seed in (1, 2)]
+    assert sorted(r.name for r in runs if r.seed == 0) == sorted(
+        ["visuomotor", "diffusion", "act", "visuomotor/no-augment", "visuomotor/no-touch", "diffusion/no-touch",
+         "act/no-touch"])
+    assert [r.few_demo_student() for r in runs[:1]] == [("visuomotor", "shift", True)]
+
+
+def test_few_demo_smoke_trains_every_class_on_the_same_demonstrations(tmp_path, capsys):
+    out = tmp_path / "few"
+    assert main(["reproduce", "few-demo", "--tasks", "door", "--seeds", "1", "--budget", "smoke",
+                 "--out", str(out)]) == 0
+    results = {r["name"]: r for r in read_results(out)}
+    assert len(results) == 7
+    assert [p.name for p in (out / "few-demo" / "door" / "demos").iterdir()] == ["seed0.hdf5"], "shared by every class"
+    for name, result in results.items():
+        config = json.loads((out / result["run_folder"] / "config.json").read_text())
+        policy, _, ablation = name.partition("/")
+        assert config["model"]["type"] == policy and config["model"]["use_touch"] == (ablation != "no-touch")
+        assert config["train"]["augment"] == ("none" if ablation == "no-augment" else "shift")
+        assert config["train"]["hold_out"] is False and config["train"]["eval_seed"] == 10000, "validation seeds"
+        assert result["test"]["seeds"] == [TEST.first, TEST.first + 1] and 0 <= result["best5_validation"] <= 1
+        assert result["curve"][-1]["steps"] == 13, "both demonstrations trained on (400 steps, batches of 32)"
+    summary = (out / "summary.md").read_text()
+    assert "| door | diffusion | 50 ± 5 | 62 ± 4 |" in summary
+    assert (out / "few-demo" / "few-demo_door.png").stat().st_size > 10_000

@@ -395,12 +395,16 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
 
     from dexvil.experiments import BUDGETS, EXPERIMENTS, TABLE1_CAMERAS
 
-    repro = commands.add_parser("reproduce", help="the paper's Fig. 4, Fig. 5 or Table I as a resumable sweep")
+    repro = commands.add_parser("reproduce", help="the paper's Fig. 4, Fig. 5 or Table I, or the few-demo protocol, "
+                                "as a resumable sweep")
     repro.add_argument("experiment", choices=(*EXPERIMENTS, "robustness"),
                        help="fig4: visual RL vs BC vs DAgger; fig5: touch vs no touch (DAgger); table1: pen, the six "
                        "views (+ view_3/view_5 with the table hidden) × touch, pen's DAgger with its student and rollouts "
-                       "on each view (vil_camera's cells are fig5's runs); robustness: the final students of fig4 and "
-                       "fig5 in --out under every visual shift (run those first)")
+                       "on each view (vil_camera's cells are fig5's runs); few-demo: 10 demonstrations per task "
+                       "(3D Diffusion Policy's protocol), BC of the visuomotor, diffusion and act policy classes at "
+                       "84², each scored by its 5 best validation evaluations and by its final checkpoint on the test "
+                       "episodes; robustness: the final students of fig4 and fig5 in --out under every visual shift "
+                       "(run those first)")
     repro.add_argument("--tasks", nargs="+", default=["door", "pen"], choices=list(TASKS),
                        help="tasks of fig4/fig5 (default: door pen; table1 is pen)")
     repro.add_argument("--seeds", type=int, default=3, help="seeds per run (default: 3, the paper's)")

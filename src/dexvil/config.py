@@ -134,6 +134,9 @@ class TrainConfig(RunSettings):
     """steps per run of the windows sampler, at most the shortest episode"""
     compile: bool = False
     """torch.compile the network"""
+    hold_out: bool = True
+    """hold out every 10th episode (i % 10 == 9) for a validation loss; --no-hold-out trains on them all (the
+    10-demonstration protocol)"""
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from dexvil.errors import ConfigError
 from dexvil.jsonio import read_json
 from dexvil.tasks import get_task
 
-EXPERIMENTS = ("fig4", "fig5", "table1")
+EXPERIMENTS = ("fig4", "fig5", "table1", "few-demo")
 TABLE1_VIEWS = ("view_1", "view_2", "view_3", "view_4", "view_5", "vil_camera")
 """Table I's six pen viewpoints; the sixth is `vil_camera`, the camera of every other experiment."""
 TABLE1_SEE_THROUGH = ("view_3_no_table", "view_5_no_table")
@@ -36,6 +36,15 @@ PAPER_FIGURES = {
 }
 """The paper's Fig. 4 and Fig. 5 at their last point, (experiment, task, run name) -> success as the paper states it
 (its text for pen and relocate; door and hammer read off its curves; visual RL is far below imitation everywhere)."""
+FEW_DEMO_CLASSES = ("visuomotor", "diffusion", "act")
+"""The few-demo experiment's policy classes, each with shift augmentation and touch, at every seed."""
+FEW_DEMO_ABLATIONS = ("visuomotor/no-augment", "visuomotor/no-touch", "diffusion/no-touch", "act/no-touch")
+"""Its runs at seed 0 only: the paper's network without augmentation, and each class without touch."""
+PAPER_FEW_DEMO = {"hammer": {"Diffusion Policy (RGB)": "48 ± 17", "DP3 (point cloud)": "100 ± 0"},
+                  "door": {"Diffusion Policy (RGB)": "50 ± 5", "DP3 (point cloud)": "62 ± 4"},
+                  "pen": {"Diffusion Policy (RGB)": "25 ± 4", "DP3 (point cloud)": "43 ± 6"}}
+"""3D Diffusion Policy (Ze et al., RSS 2024), Table II: success % of 10 demonstrations, mean ± std of 3 seeds,
+each the mean of its 5 best evaluations (relocate is not reported)."""
 RESULT = "result.json"
 TEST_EPISODES_FILE = "test_episodes.json"
 """Beside a result.json: the final student's per-episode results on the test seeds (`dexvil.protocol.TEST`),
@@ -45,6 +54,21 @@ VALIDATION_EPISODES_FILE = "validation_episodes.json"
 `dexvil.protocol.VALIDATION_FINAL_SEED` (the set earlier sweeps called final)."""
 FINAL_EPISODES = "final_episodes.json"
 """The per-episode file of results written before the protocol: the final student on seeds 100000+ (validation)."""
+
+
+@dataclass(frozen=True)
+class FewDemo:
+    """The few-demo experiment's budget: 10 demonstrations, frames at 84² (3D Diffusion Policy's protocol)."""
+
+    demos: int = 10
+    size: int = 84
+    epochs: int = 300
+    eval_every: int = 20
+    """Epochs between evaluations on validation seeds (the protocol's number: the mean of the 5 best)."""
+    eval_episodes: int = 20
+    test_episodes: int = 200
+    """Test episodes of the final checkpoint (the honest number)."""
+    batch_size: int = 64
 
 
 @dataclass(frozen=True)
@@ -75,6 +99,8 @@ class Budget:
     """Seeds of the visual-RL baseline (default: as many as the other runs)."""
     rl_wall_matched: bool = False
     """Visual RL trains for the wall time of the same task and seed's fig4 DAgger run (not `rl_timesteps`)."""
+    few_demo: FewDemo = FewDemo()
+    """The few-demo experiment's own budget."""
     per_task: tuple[tuple[str, dict[str, object]], ...] = ()
     """(task, {field: value}) where a task departs from the fields above."""
 
@@ -87,7 +113,9 @@ BUDGETS: dict[str, Budget] = {
     # Seconds: every code path once, for CI.
     "smoke": Budget(size=32, rounds=2, episodes_per_round=1, epochs_per_round=1, eval_episodes=1, rl_timesteps=64,
                     rl_n_steps=32, rl_envs=1, rl_ppo_epochs=1, batch_size=64, workers=1, test_episodes=2,
-                    validation_final_episodes=1, per_task=(("pen", {"lr_schedule": "cosine"}),)),
+                    validation_final_episodes=1, few_demo=FewDemo(demos=2, size=32, epochs=1, eval_every=1,
+                                                                  eval_episodes=1, test_episodes=2, batch_size=32),
+                    per_task=(("pen", {"lr_schedule": "cosine"}),)),
     # One figure for one task in well under 2 hours on a 2-core CPU (see docs/results/README.md for wall times).
     "cpu": Budget(size=64, rounds=4, episodes_per_round=20, epochs_per_round=3, eval_episodes=30, rl_timesteps=20_000,
                   rl_n_steps=512, rl_envs=2, rl_ppo_epochs=3),
@@ -106,8 +134,10 @@ BUDGETS: dict[str, Budget] = {
                                           "lr_schedule": "cosine"}),
                                  ("relocate", {"epochs_per_round": 15, "rounds": 9}))),
     # The authors' settings: for a GPU machine.
+    # The few-demo experiment as 3D Diffusion Policy ran it: 3000 epochs, 20 episodes every 200.
     "paper": Budget(size=128, rounds=10, episodes_per_round=50, epochs_per_round=10, eval_episodes=100,
-                    rl_timesteps=1_000_000, rl_n_steps=2048, rl_envs=8, rl_ppo_epochs=10, workers=8),
+                    rl_timesteps=1_000_000, rl_n_steps=2048, rl_envs=8, rl_ppo_epochs=10, workers=8,
+                    few_demo=FewDemo(epochs=3000, eval_every=200, test_episodes=500, batch_size=128)),
 }
 
 
@@ -118,7 +148,8 @@ class RunSpec:
     experiment: str
     task: str
     name: str
-    """dagger | bc | visual-rl (fig4); touch | no-touch (fig5); <view>/touch | <view>/no-touch (table1)."""
+    """dagger | bc | visual-rl (fig4); touch | no-touch (fig5); <view>/touch | <view>/no-touch (table1);
+    <policy class>[/no-augment | /no-touch] (few-demo)."""
     seed: int
 
     def title(self) -> str:
@@ -134,7 +165,12 @@ class RunSpec:
         if self.experiment == "table1":
             view, touch = self.name.split("/")
             return view, touch == "touch"
-        return "vil_camera", self.name != "no-touch"
+        return "vil_camera", not self.name.endswith("no-touch")
+
+    def few_demo_student(self) -> tuple[str, str, bool]:
+        """(policy class, augmentation, touch) of a few-demo run."""
+        policy, _, ablation = self.name.partition("/")
+        return policy, "none" if ablation == "no-augment" else "shift", ablation != "no-touch"
 
     def same_as(self) -> RunSpec | None:
         """The run this one is (same algorithm, camera, data and seed), trained once: fig5's touch run is fig4's
@@ -166,6 +202,10 @@ def plan(experiment: str, tasks: tuple[str, ...], seeds: int, rl_seeds: int | No
         names = ("bc", "dagger", "visual-rl")
     elif experiment == "fig5":
         names = ("touch", "no-touch")
+    elif experiment == "few-demo":
+        return [RunSpec(experiment, task, name, seed) for task in tasks
+                for name in (*FEW_DEMO_CLASSES, *FEW_DEMO_ABLATIONS)
+                for seed in range(seeds if name in FEW_DEMO_CLASSES else 1)]
     else:
         tasks, names = ("pen",), tuple(f"{view}/{touch}" for view in TABLE1_CAMERAS if view in views
                                        for touch in ("touch", "no-touch"))

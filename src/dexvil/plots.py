@@ -127,11 +127,12 @@ def plot_reproduction(root: Path) -> list[Path]:
     if not results:
         raise MissingFileError(f"{root} has no result.json files: run `dexvil reproduce` first.")
     written = []
-    for experiment in ("fig4", "fig5"):
+    for experiment in ("fig4", "fig5", "few-demo"):
         for task in sorted({r["task"] for r in results if r["experiment"] == experiment}):
             runs = [r for r in results if r["experiment"] == experiment and r["task"] == task]
+            x = "epoch" if experiment == "few-demo" else "trajectories"
             written.append(_plot_curves(runs, Path(root) / experiment / f"{experiment}_{task}.png",
-                                        f"{experiment}: {task}"))
+                                        f"{experiment}: {task}", x))
     table = [r for r in results if r["experiment"] == "table1"]
     if table:
         written.append(_write_table1(table, Path(root) / "table1" / "table1.md"))
@@ -139,9 +140,9 @@ def plot_reproduction(root: Path) -> list[Path]:
     return written
 
 
-def _plot_curves(runs: list[dict], out: Path, title: str) -> Path:
-    """Success against trajectories and against wall time, one line per run name: the mean over seeds of each
-    per-round evaluation with the seeds' range (Wilson for one seed); a diamond marks the final student's score
+def _plot_curves(runs: list[dict], out: Path, title: str, x_key: str = "trajectories") -> Path:
+    """Success against trajectories (the few-demo experiment: epochs) and against wall time, one line per run
+    name: the mean over seeds of each per-round evaluation with the seeds' range (Wilson for one seed); a diamond marks the final student's score
     with the summary's interval (`dexvil.summary.cell`), on the test episodes where the runs have them."""
     from dexvil.intervals import wilson_interval
     from dexvil.summary import cell
@@ -153,12 +154,13 @@ def _plot_curves(runs: list[dict], out: Path, title: str) -> Path:
         points = min(len(c) for c in curves)
         success = np.array([[c[i]["success_rate"] for i in range(points)] for c in curves])
         if len(curves) == 1:
-            counts = [curves[0][i].get("eval_episodes", named[0]["settings"]["eval_episodes"]) for i in range(points)]
+            counts = [curves[0][i].get("eval_episodes", named[0]["settings"]["eval_episodes"])
+                      for i in range(points)]
             bands = np.array([wilson_interval(round(rate * n), n) for rate, n in zip(success[0], counts)])
         else:
             bands = np.stack([success.min(axis=0), success.max(axis=0)], axis=1)
         final = cell(named, "test") or cell(named, "validation")
-        for axis, key in zip(axes, ("trajectories", "wall_seconds")):
+        for axis, key in zip(axes, (x_key, "wall_seconds")):
             x = np.array([[c[i][key] for i in range(points)] for c in curves]).mean(axis=0)
             line, = axis.plot(x, success.mean(axis=0), "o-", label=f"{name} ({len(curves)} seed(s))")
             axis.fill_between(x, bands[:, 0], bands[:, 1], color=line.get_color(), alpha=0.2)
@@ -166,7 +168,7 @@ def _plot_curves(runs: list[dict], out: Path, title: str) -> Path:
                 rate, (low, high), _ = final
                 axis.errorbar([x[-1]], [rate], yerr=[[rate - low], [high - rate]], fmt="D", color=line.get_color(),
                               capsize=3, markersize=5)
-    return _save_success_pair(figure, axes, ("trajectories", "wall time (s)"),
+    return _save_success_pair(figure, axes, ({"epoch": "epochs"}.get(x_key, x_key), "wall time (s)"),
                               f"{title}: per-round mean, band: range over seeds; ◆ final student (test episodes where scored)", out)
 
 

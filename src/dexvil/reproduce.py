@@ -1,4 +1,5 @@
-"""The paper's experiments as resumable sweeps: Fig. 4 (visual RL vs BC vs DAgger), Fig. 5 (touch), Table I (pen views).
+"""The paper's experiments as resumable sweeps: Fig. 4 (visual RL vs BC vs DAgger), Fig. 5 (touch), Table I (pen
+views), and the few-demo protocol of today's policy classes (10 demonstrations, 3D Diffusion Policy's).
 
 Each experiment is a list of runs (`RunSpec`); run r lives in
 OUT/<experiment>/<task>/<name>/seed<k>/ and ends by writing `result.json` (its
@@ -14,14 +15,14 @@ so both curves have the same trajectories and gradient steps at each point.
 from __future__ import annotations
 
 import shutil
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from tqdm.auto import tqdm
 
 from dexvil.algos import compose, train_run
 from dexvil.algos.beta import BetaSchedule
-from dexvil.algos.configs import DaggerConfig, RLConfig, VisualRLConfig
+from dexvil.algos.configs import BCConfig, DaggerConfig, RLConfig, VisualRLConfig
 from dexvil.config import PolicyOptions, TrainConfig
 from dexvil.errors import ConfigError, JobsFailed
 from dexvil.executors import Resources
@@ -60,6 +61,9 @@ def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, 
     if experiment == "table1":
         _table1_views_sheet(BUDGETS[budget].for_task("pen"), Path(out))
     todo = [spec for spec in runs if not (spec.folder(out) / RESULT).is_file()]
+    if experiment == "few-demo":  # before the runs, which may go in parallel
+        for spec in {(spec.task, spec.seed): spec for spec in todo}.values():
+            _few_demos(spec, budget_for(spec, budget), Path(out))
     on_ray = executor == "ray"
     runner = get_executor(executor, workers=max(1, len(todo)) if on_ray else 1,
                           resources=Resources(cpus=BUDGETS[budget].workers, gpus=gpus_per_run))
@@ -92,12 +96,15 @@ def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) 
     path.parent.mkdir(parents=True, exist_ok=True)
     if _copy_twin_result(spec, budget, out):
         return path
-    task_settings = BUDGETS[budget].for_task(spec.task)
+    task_settings = budget_for(spec, budget)
     curve = _execute(spec, task_settings, out, progress)
     result = {**asdict(spec), "budget": budget, "settings": asdict(task_settings), "curve": curve,
               "success_rate": curve[-1]["success_rate"], "wall_seconds": curve[-1]["wall_seconds"],
               "run_folder": str(spec.run_folder(out).relative_to(out)), "size": task_settings.size,
               "expert": task_settings.expert}
+    if spec.experiment == "few-demo":
+        best = sorted((point["success_rate"] for point in curve), reverse=True)[:BEST_OF]
+        result["best5_validation"] = sum(best) / len(best)
     if task_settings.test_episodes:
         result["test"] = _test_evaluation(spec, task_settings, out, progress)
     if task_settings.validation_final_episodes:
@@ -107,6 +114,20 @@ def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) 
                                        f"{spec.seed + 1} --budget {budget} --out OUT"}
     write_json(path, result)
     return path
+
+
+BEST_OF = 5
+"""The few-demo protocol's number: the mean of a run's 5 best evaluations (here on validation seeds)."""
+
+
+def budget_for(spec: RunSpec, budget: str) -> Budget:
+    """The budget `spec` runs at: the named one as its task runs it; a few-demo run's test episodes and frame
+    size are its `FewDemo`'s."""
+    settings = BUDGETS[budget].for_task(spec.task)
+    if spec.experiment != "few-demo":
+        return settings
+    return replace(settings, size=settings.few_demo.size, test_episodes=settings.few_demo.test_episodes,
+                   validation_final_episodes=0)
 
 
 def _copy_twin_result(spec: RunSpec, budget: str, out: Path) -> bool:
@@ -185,6 +206,8 @@ def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[
     folder = spec.run_folder(root)
     if spec.name == "visual-rl":
         return _visual_rl(spec, budget, root, folder, progress)
+    if spec.experiment == "few-demo":
+        return _few_demo(spec, budget, root, folder, progress)
     camera, touch = spec.student_view()
     decay = 1.0 if spec.name == "bc" else 0.2  # BC: β = 1 in every round; DAgger: the authors' 1, 0.2, 0.04, ...
     options = DaggerConfig(task=spec.task, rounds=budget.rounds, episodes_per_round=budget.episodes_per_round,
@@ -219,6 +242,39 @@ def _visual_rl(spec: RunSpec, budget: Budget, root: Path, folder: Path, progress
     return [{"trajectories": m["trajectories"], "wall_seconds": m["wall_seconds"], "steps": m["step"],
              "success_rate": m["success_rate"], "eval_episodes": budget.eval_episodes}
             for m in lines if m.get("success_rate") is not None]
+
+
+def _few_demo(spec: RunSpec, budget: Budget, root: Path, folder: Path, progress: bool) -> list[dict]:
+    """BC of one policy class on the seed's few demonstrations (every one trained on, none held out), evaluated on
+    validation seeds every `eval_every` epochs."""
+    settings = budget.few_demo
+    demos = _few_demos(spec, budget, root)
+    policy, augment, touch = spec.few_demo_student()
+    trainer = TrainConfig(epochs=settings.epochs, batch_size=settings.batch_size, seed=spec.seed, augment=augment,
+                          hold_out=False, eval_every=settings.eval_every, eval_episodes=settings.eval_episodes,
+                          eval_workers=budget.workers)
+    run = compose("bc", BCConfig(dataset=str(demos)), PolicyOptions(policy=policy, touch=touch), trainer)
+    train_run(run, folder, resume=(folder / "config.json").exists(), progress=progress)
+    curve, evaluating = [], 0.0
+    for line in read_metrics(folder / METRICS):
+        if line.get("success_rate") is None:
+            continue
+        evaluating += line["eval_seconds"]
+        curve.append({"epoch": line["epoch"], "steps": line["step"], "trajectories": settings.demos,
+                      "wall_seconds": line["train_seconds"] + evaluating, "success_rate": line["success_rate"],
+                      "eval_episodes": line["eval_episodes"]})
+    return curve
+
+
+def _few_demos(spec: RunSpec, budget: Budget, root: Path) -> Path:
+    """The seed's demonstrations of the task, which all its policy classes learn from (collected once: seeds
+    1000·k + i of the training range)."""
+    from dexvil.collect import CollectConfig, collect
+
+    path = Path(root) / spec.experiment / spec.task / "demos" / f"seed{spec.seed}.hdf5"
+    collect(CollectConfig(task=spec.task, episodes=budget.few_demo.demos, out=path, size=budget.few_demo.size,
+                          seed=1000 * spec.seed, variant=budget.expert, workers=budget.workers), progress=False)
+    return path
 
 
 _SECONDS_PER_ITERATION = 50

@@ -1,5 +1,5 @@
 """One markdown table: every number of the paper's Fig. 4, Fig. 5 and Table I beside dexvil's, and the paired
-comparisons the paper makes, from the result files alone.
+comparisons the paper makes, from the result files alone; then the few-demo table beside 3D Diffusion Policy's.
 
 A cell is scored on the test episodes where its runs have them (`dexvil.protocol`), with the validation episodes
 from 100000 beside it; its interval is Wilson for one seed and the joint bootstrap for several
@@ -13,7 +13,16 @@ from pathlib import Path
 
 import numpy as np
 
-from dexvil.experiments import EXPERIMENTS, PAPER_FIGURES, PAPER_TABLE1, TABLE1_CAMERAS, TABLE1_VIEWS
+from dexvil.experiments import (
+    EXPERIMENTS,
+    FEW_DEMO_ABLATIONS,
+    FEW_DEMO_CLASSES,
+    PAPER_FEW_DEMO,
+    PAPER_FIGURES,
+    PAPER_TABLE1,
+    TABLE1_CAMERAS,
+    TABLE1_VIEWS,
+)
 from dexvil.intervals import cell_interval, episode_matrix, paired_difference, wilson_interval, wording
 
 SUMMARY = "summary.md"
@@ -113,12 +122,53 @@ def comparisons(results: Sequence[dict]) -> list[str]:
     return lines
 
 
+FEW_DEMO_HEADER = ("| task | run | Diffusion Policy (RGB), 3D DP's | DP3 (point cloud) | dexvil, protocol: best 5 on "
+                   "validation | dexvil, final on test | per seed (protocol; test) | expert, same episodes | seeds "
+                   "| epochs, gradient steps | wall time per seed |")
+
+
+def few_demo_table(results: Sequence[dict]) -> list[str]:
+    """The few-demo experiment's rows: the protocol's number (each seed's mean of its 5 best evaluations, here on
+    validation seeds; mean ± std over seeds, as 3D Diffusion Policy reports it) and the honest one (the final
+    checkpoint on the test episodes, with its interval), beside 3D Diffusion Policy's Table II."""
+    runs: dict[tuple[str, str], list[dict]] = {}
+    for result in results:
+        if result["experiment"] == "few-demo":
+            runs.setdefault((result["task"], result["name"]), []).append(result)
+    if not runs:
+        return []
+    order = (*FEW_DEMO_CLASSES, *FEW_DEMO_ABLATIONS)
+    sizes = _joined(f"{r['size']}²" for key in runs for r in runs[key])
+    lines = ["", "10 demonstrations per task (3D Diffusion Policy's protocol, its Table II in %); every dexvil run "
+             f"learns from RGB ({sizes}), proprioception and touch, with shift augmentation unless named.", "",
+             FEW_DEMO_HEADER, "|---" * FEW_DEMO_HEADER.count(" | ") + "|---|"]
+    for task, name in sorted(runs, key=lambda key: (key[0], order.index(key[1]) if key[1] in order else 99)):
+        seeds = sorted(runs[task, name], key=lambda r: r["seed"])
+        protocol = np.array([r["best5_validation"] for r in seeds])
+        spread = f" ± {protocol.std(ddof=1):.2f}" if len(seeds) > 1 else ""
+        paper = PAPER_FEW_DEMO.get(task, {})
+        test = cell(seeds, "test")
+        expert = [r["test"]["expert_success_rate"] for r in seeds if "test" in r]
+        minutes = [r["wall_seconds"] / 60 for r in seeds]
+        last = seeds[0]["curve"][-1]
+        per_seed = ", ".join(f"{p:.2f}; {r['test']['success_rate']:.2f}" if "test" in r else f"{p:.2f}"
+                             for p, r in zip(protocol, seeds))
+        references = [paper.get("Diffusion Policy (RGB)", "–"), paper.get("DP3 (point cloud)", "–")]
+        lines.append("| " + " | ".join([
+            task, name.replace("/", ", "), *references,
+            f"{protocol.mean():.2f}{spread}", _value(test), per_seed, f"{np.mean(expert):.2f}" if expert else "–",
+            str(len(seeds)), f"{last['epoch']}, {last['steps']}",
+            f"{min(minutes):.0f}-{max(minutes):.0f} min" if len(seeds) > 1 else f"{minutes[0]:.0f} min"]) + " |")
+    return lines
+
+
 def write_summary(results: Sequence[dict], out: Path) -> Path:
     """`out` (markdown): one row per paper number, and per run dexvil has measured that the paper gives no number
     for, then the paired comparisons. Rows without results say so; table1's `*_no_table` views are dexvil's."""
     runs: dict[tuple[str, str, str], list[dict]] = {}
     for result in results:
-        runs.setdefault((result["experiment"], result["task"], result["name"]), []).append(result)
+        if result["experiment"] != "few-demo":  # its own table
+            runs.setdefault((result["experiment"], result["task"], result["name"]), []).append(result)
     rows = paper_rows()
     known = {row[:3] for row in rows}
     rows += sorted((*key, "–") for key in runs if key not in known)
@@ -138,6 +188,7 @@ def write_summary(results: Sequence[dict], out: Path) -> Path:
     if claims:
         lines += ["", "Paired differences on the same episodes (95% bootstrap: seeds apart, episodes jointly):", "",
                   *claims]
+    lines += few_demo_table(results)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
     return out

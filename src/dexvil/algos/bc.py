@@ -89,14 +89,15 @@ def fit(
     out = Path(out)
     device, group = _device_and_group(config)
     with open_hdf5(dataset) as file:
-        check_sampler(config.sampler, config.window, episode_lengths(file, "train"), dataset)
+        check_sampler(config.sampler, config.window, episode_lengths(file, "train" if config.hold_out else "all"),
+                      dataset)
     run_config = open_run(out, run, resume) if group.is_main else None
     group.barrier()  # the other ranks read the run config rank 0 checked and wrote
     if run_config is None:
         run_config = replace(read_run_config(out), train=run.train)
-    train_data = DemoDataset(dataset, frames=run_config.model.frames, split="train", camera=run_config.env.camera,
-                             touch=run_config.env.touch, device=device)
-    valid_data = _optional_split(dataset, run_config, device)
+    train_data = DemoDataset(dataset, frames=run_config.model.frames, split="train" if config.hold_out else "all",
+                             camera=run_config.env.camera, touch=run_config.env.touch, device=device)
+    valid_data = _optional_split(dataset, run_config, device) if config.hold_out else None
     model, optimizer, trainer = _model_and_optimizer(out, run_config, config, train_data, device, resume)
     objective = _Objective(model)
     objective = DistributedDataParallel(objective) if group.world > 1 else objective
