@@ -14,14 +14,15 @@ import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
-from dexvil.choices import Compression, GLBackend, Quality, names
-from dexvil.shifts import FACTORS, LEVELS, parse_factors
+from dexvil.choices import GLBackend, names
+from dexvil.shifts import LEVELS, parse_factors
 from dexvil.cli_args import add_flags, build, worker_count
 from dexvil.cli_train import add_train_parser, config_defaults, named_algorithm
+from dexvil.command_options import CollectConfig, EvalOptions, ExpertEvalOptions, RenderOptions
 from dexvil.errors import ConfigError, DexvilError
 from dexvil.experts.manifest import DEFAULT_VARIANT, expert_variants
 from dexvil.interrupts import interrupts_kept
-from dexvil.tasks import FRAME_SIZE, TASKS
+from dexvil.tasks import TASKS
 from dexvil.workers import EXECUTOR_VARIABLE, EXECUTORS, available_cores
 
 
@@ -110,25 +111,20 @@ def _experts_import(args: argparse.Namespace) -> int:
 def _experts_eval(args: argparse.Namespace) -> int:
     from dexvil.evaluate import evaluate_expert
 
-    summary, results = evaluate_expert(args.task, args.variant, args.episodes, seed=args.seed, workers=args.workers,
-                                       progress=not args.json, horizon=args.horizon, source=args.source)
-    report = {
-        "task": args.task,
-        "variant": args.variant,
-        "horizon": args.horizon or TASKS[args.task].horizon,
-        "seeds": [args.seed, args.seed + args.episodes - 1],
-        **summary.as_dict(),
-        "per_episode": [vars(r) for r in results],
-    }
+    options = build(ExpertEvalOptions, args)
+    summary, results = evaluate_expert(options.task, options.variant, options.episodes, seed=options.seed,
+                                       workers=options.workers, progress=not args.json, horizon=options.horizon,
+                                       source=options.source)
+    report = {"task": options.task, "variant": options.variant, "horizon": options.horizon or TASKS[options.task].horizon,
+              "seeds": [options.seed, options.seed + options.episodes - 1], **summary.as_dict(),
+              "per_episode": [vars(r) for r in results]}
     if args.json:
         print(json.dumps(report))
     else:
         low, high = summary.success_ci95
-        print(
-            f"{args.task} ({args.variant}, horizon {report['horizon']}): success {summary.success_rate:.2f} "
-            f"(95% CI {low:.2f}-{high:.2f}) over {summary.episodes} episodes, mean return "
-            f"{summary.mean_return:.1f}, {summary.seconds_per_episode:.2f} s/episode"
-        )
+        print(f"{options.task} ({options.variant}, horizon {report['horizon']}): success {summary.success_rate:.2f} "
+              f"(95% CI {low:.2f}-{high:.2f}) over {summary.episodes} episodes, mean return "
+              f"{summary.mean_return:.1f}, {summary.seconds_per_episode:.2f} s/episode")
     return 0
 
 
@@ -140,19 +136,14 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _collect(args: argparse.Namespace) -> int:
-    from dexvil.collect import CollectConfig, collect
+    from dexvil.collect import collect
 
-    config = CollectConfig(
-        task=args.task, episodes=args.episodes, out=Path(args.out), cameras=tuple(args.camera or ["vil_camera"]),
-        size=args.size, quality=args.quality, workers=args.workers, seed=args.seed, action_noise=args.action_noise,
-        only_success=args.only_success, variant=args.variant, compression=args.compression,
-        randomize=args.randomize, randomize_level=args.randomize_level,
-    )
+    config = build(CollectConfig, args)
     report = collect(config)
     rate = "n/a" if report.source_success_rate is None else f"{report.source_success_rate:.2f}"
-    rejected = f", {report.rejected} rejected by --only-success" if args.only_success else ""
+    rejected = f", {report.rejected} rejected by --only-success" if config.only_success else ""
     print(
-        f"{report.path}: {report.episodes}/{args.episodes} episodes finished, {report.kept} kept{rejected}; "
+        f"{report.path}: {report.episodes}/{config.episodes} episodes finished, {report.kept} kept{rejected}; "
         f"this run recorded {report.recorded_now} episodes, "
         f"{report.frames_now} frames in {report.seconds:.1f} s ({report.frames_per_second:.0f} frames/s), "
         f"expert success {rate}; file {report.path.stat().st_size / 2**20:.1f} MiB"
@@ -163,11 +154,11 @@ def _collect(args: argparse.Namespace) -> int:
 def _render(args: argparse.Namespace) -> int:
     from dexvil.rerender import rerender
 
-    written = rerender(
-        Path(args.dataset), Path(args.out), tuple(args.camera), args.size, quality=args.quality,
-        workers=args.workers, compression=args.compression,
-    )
-    print(f"{args.out}: {written} episodes rendered from {', '.join(args.camera)} at {args.size}×{args.size}")
+    options = build(RenderOptions, args)
+    written = rerender(options.dataset, options.out, options.cameras, options.size, quality=options.quality,
+                       workers=options.workers, compression=options.compression)
+    print(f"{options.out}: {written} episodes rendered from {', '.join(options.cameras)} at "
+          f"{options.size}×{options.size}")
     return 0
 
 
@@ -229,22 +220,23 @@ def _eval(args: argparse.Namespace) -> int:
     from dexvil.evaluate import evaluate_run, record_video
     from dexvil.policy import StudentPolicy, read_run_config
 
-    config = read_run_config(Path(args.run))
-    shift = parse_factors(args.shift)
-    report = evaluate_run(Path(args.run), args.episodes, seed=args.seed, workers=args.workers, progress=not args.json,
-                          shift=shift, shift_level=args.level)
-    if args.video:
-        env = replace(config.env, shift=shift, shift_level=args.level)
-        report["video"] = str(record_video(env, StudentPolicy.load(Path(args.run)),
-                                           range(args.seed, args.seed + args.video_episodes), Path(args.video)))
+    options = build(EvalOptions, args)
+    config = read_run_config(options.run)
+    shift = parse_factors(options.shift)
+    report = evaluate_run(options.run, options.episodes, seed=options.seed, workers=options.workers,
+                          progress=not args.json, shift=shift, shift_level=options.level)
+    if options.video:
+        env = replace(config.env, shift=shift, shift_level=options.level)
+        seeds = range(options.seed, options.seed + options.video_episodes)
+        report["video"] = str(record_video(env, StudentPolicy.load(options.run), seeds, options.video))
     if args.json:
         print(json.dumps(report))
     else:
         low, high = report["success_ci95"]
-        shifted = f" under {'+'.join(shift)} ({args.level})" if shift else ""
-        print(f"{args.run} on {config.env.task}{shifted}: success {report['success_rate']:.2f} (95% CI {low:.2f}-"
+        shifted = f" under {'+'.join(shift)} ({options.level})" if shift else ""
+        print(f"{options.run} on {config.env.task}{shifted}: success {report['success_rate']:.2f} (95% CI {low:.2f}-"
               f"{high:.2f}) over {report['episodes']} held-out episodes, mean return {report['mean_return']:.1f}, "
-              f"{report['seconds_per_episode']:.2f} s/episode" + (f"; video: {report['video']}" if args.video else ""))
+              f"{report['seconds_per_episode']:.2f} s/episode" + (f"; video: {report['video']}" if options.video else ""))
     return 0
 
 
@@ -318,48 +310,25 @@ def _add_expert_commands(commands: argparse._SubParsersAction) -> None:
     importer.set_defaults(handler=_experts_import)
 
     evaluate = experts_commands.add_parser("eval", help="success rate of an expert (no rendering)")
-    evaluate.add_argument("--task", required=True, choices=list(TASKS), help="task to evaluate on")
-    _variant_argument(evaluate)
-    _source_argument(evaluate)
-    evaluate.add_argument("--episodes", type=int, default=50, help="number of episodes (default: 50)")
-    _workers_argument(evaluate, "parallel worker processes")
-    evaluate.add_argument("--seed", type=int, default=0, help="seed of the first episode; episode i uses seed+i")
-    evaluate.add_argument("--horizon", type=int, help="episode length in steps (default: the task's)")
-    evaluate.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    add_flags(evaluate, ExpertEvalOptions, require=True)
+    _json_argument(evaluate)
     evaluate.set_defaults(handler=_experts_eval)
-
 
 
 def _add_data_commands(commands: argparse._SubParsersAction) -> None:
     collect = commands.add_parser("collect", help="expert demonstrations into an HDF5 dataset (parallel, resumable)")
-    collect.add_argument("--task", required=True, choices=list(TASKS), help="task to collect")
-    collect.add_argument("--episodes", type=int, required=True, help="episodes to roll out; episode i uses seed+i")
-    collect.add_argument("--out", required=True, help="HDF5 file to write (an existing one is resumed)")
-    _camera_argument(collect, "camera to record (repeatable; default: vil_camera)")
-    _image_arguments(collect)
-    collect.add_argument("--seed", type=int, default=0, help="seed of episode 0 (default: 0)")
-    collect.add_argument("--action-noise", type=float, default=0.0,
-                         help="std of Gaussian noise added to executed actions, in [-1, 1] units (labels stay clean)")
-    collect.add_argument("--only-success", action="store_true", help="keep only episodes the expert solved")
-    collect.add_argument("--randomize", default="", metavar="FACTOR[,FACTOR…]",
-                         help="visual shifts drawn in every episode (domain randomisation; the expert reads the "
-                         "state, so its actions do not change): " + ", ".join(FACTORS) + " or all")
-    collect.add_argument("--randomize-level", default="easy", choices=LEVELS, help="how far they go (default: easy)")
-    _variant_argument(collect)
+    add_flags(collect, CollectConfig, require=True)
     collect.set_defaults(handler=_collect)
 
     render = commands.add_parser("render", help="re-render a dataset's sim states from other cameras or sizes")
-    render.add_argument("--dataset", required=True, help="HDF5 dataset to read")
-    render.add_argument("--out", required=True, help="HDF5 file to write (an existing one is resumed)")
-    _camera_argument(render, "camera to render (repeatable)", required=True)
-    _image_arguments(render)
+    add_flags(render, RenderOptions, require=True)
     render.set_defaults(handler=_render)
 
     dataset = commands.add_parser("dataset", help="inspect datasets")
     dataset_commands = dataset.add_subparsers(title="dataset commands", metavar="COMMAND")
     info = dataset_commands.add_parser("info", help="episodes, frames, success, cameras, bytes per frame, broken episodes")
     info.add_argument("path", help="HDF5 dataset")
-    info.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    _json_argument(info)
     info.set_defaults(handler=_dataset_info)
     export = dataset_commands.add_parser("export", help="write a dataset in another library's format (LeRobot v3.0)")
     export.add_argument("dataset", help="HDF5 dataset")
@@ -372,17 +341,8 @@ def _add_data_commands(commands: argparse._SubParsersAction) -> None:
 
 def _add_run_commands(commands: argparse._SubParsersAction) -> None:
     evaluate_run = commands.add_parser("eval", help="success rate of a trained run on held-out seeds")
-    evaluate_run.add_argument("run", help="run folder from `dexvil train`")
-    evaluate_run.add_argument("--episodes", type=int, default=100, help="held-out episodes (default: 100)")
-    _workers_argument(evaluate_run, "parallel worker processes")
-    evaluate_run.add_argument("--seed", type=int, default=10000, help="first seed (default: 10000, unseen in collection)")
-    evaluate_run.add_argument("--shift", default="", metavar="FACTOR[,FACTOR…]",
-                              help="visual shifts drawn at each reset, the physics unchanged: " + ", ".join(FACTORS)
-                              + " or all (dexvil.shifts)")
-    evaluate_run.add_argument("--level", default="easy", choices=LEVELS, help="how far the shifts go (default: easy)")
-    evaluate_run.add_argument("--json", action="store_true", help="print one JSON object instead of text")
-    evaluate_run.add_argument("--video", help="write an MP4/GIF: the student's camera beside a third-person view")
-    evaluate_run.add_argument("--video-episodes", type=int, default=3, help="episodes in the video (default: 3)")
+    add_flags(evaluate_run, EvalOptions, require=True)
+    _json_argument(evaluate_run)
     evaluate_run.set_defaults(handler=_eval)
 
     plot = commands.add_parser("plot", help="PNGs of a run (learning curve, DAgger rounds), of several runs (their "
@@ -433,17 +393,12 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
     demo.set_defaults(handler=_demo)
 
 
-def _camera_argument(parser: argparse.ArgumentParser, text: str, required: bool = False) -> None:
-    parser.add_argument("--camera", action="append", required=required, help=text)
+def _camera_argument(parser: argparse.ArgumentParser, text: str) -> None:
+    parser.add_argument("--camera", action="append", help=text)
 
 
-def _image_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--size", type=int, default=FRAME_SIZE, help=f"image size in pixels (default: {FRAME_SIZE}, the paper's)")
-    parser.add_argument("--quality", default="fast", choices=names(Quality),
-                        help="fast: no shadows, reflections or multisampling (default, 11-17× faster); paper: MuJoCo's defaults")
-    _workers_argument(parser, "parallel worker processes, one env each")
-    parser.add_argument("--compression", default="gzip", choices=names(Compression),
-                        help="frame compression in the HDF5 file (default: gzip)")
+def _json_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
 
 
 def _workers_argument(parser: argparse.ArgumentParser, text: str) -> None:

@@ -1,9 +1,11 @@
 """argparse flags built from config dataclasses: one flag per field, its docstring the help, its default the field's.
 
 A field's type picks the flag's kind: bool (`--x`, or `--no-x` when it defaults to True), `Literal[...]`
-(choices), int/float/str, `tuple[int, ...]` (comma-separated) and `X | None`; a nested dataclass contributes its own fields. Metadata may
-rename the flag ("flag"), map choices to values ("choices": {"jsonl": False, ...}), or name a parser
-("parse": "workers" takes a number or auto, auto by default on the command line). A field named by
+(choices), int/float/str/Path, `tuple[int, ...]` (comma-separated) and `X | None`; a nested dataclass
+contributes its own fields. Metadata may rename the flag ("flag"), map choices to values ("choices":
+{"jsonl": False, ...}), take choices from a function ("choices_from": "module:function"), make a tuple field a
+repeatable flag ("repeat": True), make a field positional ("positional": True), or name a parser ("parse":
+"workers" takes a number or auto, auto by default on the command line). A field named by
 several parts (`--seed` of a DAgger config and of its trainer) is one flag that sets all of them.
 """
 
@@ -22,6 +24,7 @@ from dataclasses import MISSING, Field, dataclass, fields, is_dataclass
 from typing import Any
 
 from dexvil.config import stored_fields
+from dexvil.registry import resolve
 from dexvil.workers import available_cores
 
 
@@ -61,11 +64,12 @@ def dest(field: Field) -> str:
 
 
 def add_flags(parser: argparse.ArgumentParser | argparse._ArgumentGroup, cls: type, *, skip: tuple[str, ...] = (),
-              taken: set[str] | None = None, suppress_default: bool = False) -> set[str]:
+              taken: set[str] | None = None, suppress_default: bool = False, require: bool = False) -> set[str]:
     """Add a flag for each field of `cls` (not in `skip`, nor already `taken`); returns the dests now taken.
 
-    Fields without a default are checked by `build`, so a `--config` file may supply them.
-    `suppress_default` leaves a flag out of the namespace unless given (options that only some choice uses).
+    Fields without a default are checked by `build`, so a `--config` file may supply them, unless `require`
+    makes them required flags (a command without --config). `suppress_default` leaves a flag out of the
+    namespace unless given (options that only some choice uses).
     """
     taken = set() if taken is None else taken
     hints = typing.get_type_hints(cls)
@@ -75,19 +79,20 @@ def add_flags(parser: argparse.ArgumentParser | argparse._ArgumentGroup, cls: ty
         if not field.init or field.name in skip or _is_mapping(hint):
             continue
         if is_dataclass(hint):
-            add_flags(parser, hint, skip=skip, taken=taken, suppress_default=suppress_default)
+            add_flags(parser, hint, skip=skip, taken=taken, suppress_default=suppress_default, require=require)
             continue
         name = dest(field)
         if name in taken:
             continue
         taken.add(name)
-        _add(parser, field, hint, name, docs.get(field.name, ""), suppress_default)
+        _add(parser, field, hint, name, docs.get(field.name, ""), suppress_default, require)
     return taken
 
 
-def _add(parser: Any, field: Field, hint: Any, name: str, doc: str, suppress_default: bool) -> None:
+def _add(parser: Any, field: Field, hint: Any, name: str, doc: str, suppress_default: bool, require: bool) -> None:
     flag = "--" + name.replace("_", "-")
     default = _default(field)
+    label = None  # the default as the help shows it, where it is not the value itself
     extra: dict[str, Any] = {}
     if "choices" in field.metadata:
         labels = {value: label for label, value in field.metadata["choices"].items()}
@@ -96,6 +101,7 @@ def _add(parser: Any, field: Field, hint: Any, name: str, doc: str, suppress_def
     elif field.metadata.get("parse") in _PARSERS:
         parse, default = _PARSERS[field.metadata["parse"]]
         extra = {"type": parse}
+        label = f"{default}, {available_cores()} here"
     elif _base(hint) is bool:
         if default is True:
             flag = "--no-" + name.replace("_", "-")
@@ -103,15 +109,29 @@ def _add(parser: Any, field: Field, hint: Any, name: str, doc: str, suppress_def
             doc = f"turn off (on by default): {doc}"
         else:
             extra = {"action": "store_true"}
+    elif "choices_from" in field.metadata:
+        extra = {"choices": list(resolve(field.metadata["choices_from"])())}
     elif typing.get_origin(_base(hint)) is typing.Literal:
         extra = {"choices": list(typing.get_args(_base(hint)))}
+    elif field.metadata.get("repeat"):
+        extra = {"action": "append", "metavar": name.upper()}
+        default = ", ".join(default) if isinstance(default, tuple) else default
     elif typing.get_origin(_base(hint)) is tuple:
         extra = {"type": _comma_separated(typing.get_args(_base(hint))[0]), "metavar": "N,N,…"}
         default = ",".join(map(str, default)) if isinstance(default, tuple) else default
     else:
         extra = {"type": _base(hint)}
-    shown = "" if default in (None, MISSING) or extra.get("action") else f" (default: {default})"
-    parser.add_argument(flag, dest=name, help=(doc or name).replace("%", "%%") + shown,
+    shown = "" if default in (None, MISSING, "") or extra.get("action") in ("store_true", "store_false") \
+        else f" (default: {label or default})"
+    text = (doc or name).replace("%", "%%") + shown
+    if field.metadata.get("positional"):
+        parser.add_argument(name, help=text, **extra)
+        return
+    if require and default is MISSING:
+        extra["required"] = True
+    if extra.get("action") == "append":
+        default = MISSING  # `build` takes the field's own default when the flag is not given
+    parser.add_argument(flag, dest=name, help=text,
                         default=argparse.SUPPRESS if suppress_default else (None if default is MISSING else default),
                         **extra)
 
@@ -146,6 +166,12 @@ def build(cls: type, namespace: argparse.Namespace, *, overrides: Mapping[str, A
             value = value.values[cls]
         if value is None and field.default is MISSING and field.default_factory is MISSING:
             raise argparse.ArgumentTypeError(f"--{name.replace('_', '-')} is required (or give --config)")
+        if value is None and field.metadata.get("repeat"):
+            if field.default is MISSING:
+                raise argparse.ArgumentTypeError(f"--{name.replace('_', '-')} is required (or give --config)")
+            continue  # not given: the field's default
+        if isinstance(value, list):
+            value = tuple(value)
         values[field.name] = field.metadata["choices"][value] if "choices" in field.metadata else value
     return cls(**values)
 

@@ -14,50 +14,16 @@ from pathlib import Path
 from tqdm import tqdm
 
 from dexvil.choices import check as check_choice
+from dexvil.command_options import CollectConfig
 from dexvil.data.hdf5 import DemoWriter
 from dexvil.env import check_camera
 from dexvil.errors import ConfigError
-from dexvil.experts import DEFAULT_VARIANT, load_expert
+from dexvil.experts import load_expert
 from dexvil.protocol import TRAIN
 from dexvil.recording import RecordSpec, record_episode
-from dexvil.rollout import EnvConfig
-from dexvil.shifts import Level, parse_factors
-from dexvil.tasks import FRAME_SIZE, get_task
+from dexvil.shifts import Level
+from dexvil.tasks import get_task
 from dexvil.workers import report_above, run_jobs
-
-
-@dataclass(frozen=True)
-class CollectConfig:
-    task: str
-    episodes: int
-    out: Path
-    cameras: tuple[str, ...] = ("vil_camera",)
-    size: int = FRAME_SIZE
-    quality: str = "fast"
-    workers: int = 1
-    seed: int = 0
-    action_noise: float = 0.0
-    only_success: bool = False
-    variant: str = DEFAULT_VARIANT
-    compression: str = "gzip"
-    randomize: str = ""
-    """visual shift factors drawn in every episode (domain randomisation, `dexvil.shifts`), comma-separated"""
-    randomize_level: str = "easy"
-
-    def env_config(self) -> EnvConfig:
-        # Touch is stored raw (binary = raw > 0 is derived when reading); frames are stacked when reading.
-        return EnvConfig(task=self.task, camera=self.cameras[0], size=self.size, frames=1, touch="raw",
-                         quality=self.quality, shift=parse_factors(self.randomize),
-                         shift_level=self.randomize_level)
-
-    def env_args(self) -> dict:
-        return {"task": self.task, "cameras": list(self.cameras), "size": self.size, "quality": self.quality,
-                "horizon": get_task(self.task).horizon, "touch": "raw"}
-
-    def collection_args(self) -> dict:
-        randomized = {"randomize": self.randomize, "randomize_level": self.randomize_level} if self.randomize else {}
-        return {"seed": self.seed, "expert": self.variant, "action_noise": self.action_noise,
-                "only_success": self.only_success, **randomized}
 
 
 @dataclass(frozen=True)

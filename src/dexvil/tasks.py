@@ -145,6 +145,11 @@ TASKS: dict[str, TaskSpec] = {}
 """Every registered task, by name (`dexvil.registration.register_task` adds one)."""
 
 
+def task_names() -> list[str]:
+    """The registered tasks' names (the CLI's choices)."""
+    return list(TASKS)
+
+
 def get_task(name: str) -> TaskSpec:
     """The spec of task `name` (importing $DEXVIL_PLUGINS first if it is not registered); a clear error for an
     unknown one."""
