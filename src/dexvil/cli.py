@@ -15,15 +15,24 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from dexvil.choices import GLBackend, names
-from dexvil.shifts import LEVELS, parse_factors
-from dexvil.cli_args import add_flags, build, worker_count
+from dexvil.shifts import parse_factors
+from dexvil.cli_args import add_flags, build
 from dexvil.cli_train import add_train_parser, config_defaults, named_algorithm
-from dexvil.command_options import CollectConfig, EvalOptions, ExpertEvalOptions, RenderOptions
+from dexvil.command_options import (
+    CollectConfig,
+    EvalOptions,
+    ExpertEvalOptions,
+    ExpertFetchOptions,
+    ExpertImportOptions,
+    ExportOptions,
+    PlotOptions,
+    RenderOptions,
+    ReproduceOptions,
+)
 from dexvil.errors import ConfigError, DexvilError
-from dexvil.experts.manifest import DEFAULT_VARIANT, expert_variants
 from dexvil.interrupts import interrupts_kept
 from dexvil.tasks import TASKS
-from dexvil.workers import EXECUTOR_VARIABLE, EXECUTORS, available_cores
+from dexvil.workers import EXECUTOR_VARIABLE, EXECUTORS
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -94,17 +103,19 @@ def _experts_list(args: argparse.Namespace) -> int:
 def _experts_fetch(args: argparse.Namespace) -> int:
     from dexvil.experts import fetch_expert
 
-    for task in args.task or list(TASKS):
-        path = fetch_expert(task, args.variant, source=args.source, force=args.force)
-        print(f"{args.variant} {task}: {path}")
+    options = build(ExpertFetchOptions, args)
+    for task in options.tasks or list(TASKS):
+        path = fetch_expert(task, options.variant, source=options.source, force=options.force)
+        print(f"{options.variant} {task}: {path}")
     return 0
 
 
 def _experts_import(args: argparse.Namespace) -> int:
     from dexvil.experts import import_expert
 
-    path = import_expert(args.file, args.task, variant=args.variant, trust=args.trust)
-    print(f"imported {args.file} as the {path.parent.name} {args.task} expert: {path}")
+    options = build(ExpertImportOptions, args)
+    path = import_expert(options.file, options.task, variant=options.variant, trust=options.trust)
+    print(f"imported {options.file} as the {path.parent.name} {options.task} expert: {path}")
     return 0
 
 
@@ -185,7 +196,8 @@ def _dataset_info(args: argparse.Namespace) -> int:
 def _dataset_export(args: argparse.Namespace) -> int:
     from dexvil.export.lerobot import export_lerobot
 
-    report = export_lerobot(Path(args.dataset), Path(args.out), cameras=tuple(args.camera) if args.camera else None)
+    options = build(ExportOptions, args)
+    report = export_lerobot(options.dataset, options.out, cameras=options.cameras or None)
     print(f"{report.path}: LeRobot v3.0 dataset, {report.episodes} episodes, {report.frames} frames at {report.fps} fps, "
           f"videos of {', '.join(report.cameras)}, in {report.seconds:.1f} s")
     return 0
@@ -195,21 +207,21 @@ def _reproduce(args: argparse.Namespace) -> int:
     from dexvil.plots import plot_reproduction
     from dexvil.reproduce import reproduce
 
-    if args.experiment == "robustness":
+    options = build(ReproduceOptions, args)
+    if options.experiment == "robustness":
         from dexvil.robustness import robustness
 
-        for path in robustness(Path(args.out), episodes=args.episodes, factors=parse_factors(args.factors),
-                               levels=tuple(args.levels), workers=args.workers):
+        for path in robustness(options.out, episodes=options.episodes, factors=parse_factors(options.factors),
+                               levels=options.levels, workers=options.workers):
             print(path)
         return 0
-
-    results = reproduce(args.experiment, tuple(args.tasks), args.seeds, args.budget, Path(args.out),
-                        executor=os.environ.get(EXECUTOR_VARIABLE) or "local", gpus_per_run=args.gpus_per_run,
-                        views=tuple(args.views))
+    results = reproduce(options.experiment, options.tasks, options.seeds, options.budget, options.out,
+                        executor=os.environ.get(EXECUTOR_VARIABLE) or "local", gpus_per_run=options.gpus_per_run,
+                        views=options.views)
     for result in results:
         print(f"{result['task']:<9} {result['name']:<22} seed {result['seed']}: success {result['success_rate']:.2f} "
               f"({result['wall_seconds']:.0f} s)")
-    for path in plot_reproduction(Path(args.out)):
+    for path in plot_reproduction(options.out):
         print(path)
     return 0
 
@@ -244,17 +256,18 @@ def _plot(args: argparse.Namespace) -> int:
     from dexvil.metrics import DAGGER_ROUNDS, METRICS
     from dexvil.plots import plot_comparison, plot_dagger_curve, plot_learning_curve, plot_reproduction
 
-    if len(args.run) > 1:
-        if not args.out:
+    options = build(PlotOptions, args)
+    if len(options.runs) > 1:
+        if not options.out:
             raise ConfigError("Comparing several runs needs --out: the PNG path of the comparison.")
-        print(plot_comparison([Path(run) for run in args.run], Path(args.out)))
+        print(plot_comparison(list(options.runs), options.out))
         return 0
-    run = Path(args.run[0])
+    run = options.runs[0]
     if not (run / METRICS).is_file() and run.is_dir():
         for path in plot_reproduction(run):
             print(path)
         return 0
-    print(plot_learning_curve(run, Path(args.out) if args.out else None))
+    print(plot_learning_curve(run, options.out))
     if (run / DAGGER_ROUNDS).is_file():
         print(plot_dagger_curve(run))
     return 0
@@ -294,19 +307,11 @@ def _add_expert_commands(commands: argparse._SubParsersAction) -> None:
     listing.set_defaults(handler=_experts_list)
 
     fetch = experts_commands.add_parser("fetch", help="download, verify (sha256) and convert experts to safetensors")
-    fetch.add_argument("--task", action="append", choices=list(TASKS), help="task to fetch (repeatable; default: all)")
-    _variant_argument(fetch)
-    _source_argument(fetch)
-    fetch.add_argument("--force", action="store_true", help="fetch again even if a valid copy is cached")
+    add_flags(fetch, ExpertFetchOptions, require=True)
     fetch.set_defaults(handler=_experts_fetch)
 
     importer = experts_commands.add_parser("import", help="convert a local mjrl policy pickle (read safely)")
-    importer.add_argument("file", type=Path, help="the .pickle file")
-    importer.add_argument("--task", required=True, choices=list(TASKS), help="the task the policy solves")
-    importer.add_argument(
-        "--variant", help="name to store it under (default: its manifest variant, or 'custom' with --trust)"
-    )
-    importer.add_argument("--trust", action="store_true", help="accept a file whose sha256 is not in the manifest")
+    add_flags(importer, ExpertImportOptions, require=True)
     importer.set_defaults(handler=_experts_import)
 
     evaluate = experts_commands.add_parser("eval", help="success rate of an expert (no rendering)")
@@ -331,11 +336,7 @@ def _add_data_commands(commands: argparse._SubParsersAction) -> None:
     _json_argument(info)
     info.set_defaults(handler=_dataset_info)
     export = dataset_commands.add_parser("export", help="write a dataset in another library's format (LeRobot v3.0)")
-    export.add_argument("dataset", help="HDF5 dataset")
-    export.add_argument("--format", required=True, choices=("lerobot",),
-                        help="lerobot: a LeRobotDataset folder (parquet rows, one MP4 per camera, meta/)")
-    export.add_argument("--out", required=True, help="folder to create (an existing one is refused)")
-    _camera_argument(export, "camera to export (repeatable; default: all cameras of the dataset)")
+    add_flags(export, ExportOptions, require=True)
     export.set_defaults(handler=_dataset_export)
 
 
@@ -348,42 +349,12 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
     plot = commands.add_parser("plot", help="PNGs of a run (learning curve, DAgger rounds), of several runs (their "
                                "held-out success side by side) or of a `dexvil reproduce` folder (figures, Table I, "
                                "summary.md beside the paper), from their JSON files alone")
-    plot.add_argument("run", nargs="+", help="run folder(s), or a `dexvil reproduce --out` folder")
-    plot.add_argument("--out", help="PNG path of a run's curve (default: RUN/learning_curve.png), or of the "
-                                    "comparison of several runs (required then)")
+    add_flags(plot, PlotOptions, require=True)
     plot.set_defaults(handler=_plot)
-
-    from dexvil.experiments import BUDGETS, EXPERIMENTS, TABLE1_CAMERAS
 
     repro = commands.add_parser("reproduce", help="the paper's Fig. 4, Fig. 5 or Table I, or the few-demo protocol, "
                                 "as a resumable sweep")
-    repro.add_argument("experiment", choices=(*EXPERIMENTS, "robustness"),
-                       help="fig4: visual RL vs BC vs DAgger; fig5: touch vs no touch (DAgger); table1: pen, the six "
-                       "views (+ view_3/view_5 with the table hidden) × touch, pen's DAgger with its student and rollouts "
-                       "on each view (vil_camera's cells are fig5's runs); few-demo: 10 demonstrations per task "
-                       "(3D Diffusion Policy's protocol), BC of the visuomotor, diffusion and act policy classes at "
-                       "84², each scored by its 5 best validation evaluations and by its final checkpoint on the test "
-                       "episodes; robustness: the final students of fig4 and fig5 in --out under every visual shift "
-                       "(run those first)")
-    repro.add_argument("--tasks", nargs="+", default=["door", "pen"], choices=list(TASKS),
-                       help="tasks of fig4/fig5 (default: door pen; table1 is pen)")
-    repro.add_argument("--seeds", type=int, default=3, help="seeds per run (default: 3, the paper's)")
-    repro.add_argument("--views", nargs="+", default=list(TABLE1_CAMERAS), metavar="VIEW",
-                       help="table1: the views to run, of " + ", ".join(TABLE1_CAMERAS) + " (default: all; "
-                       "the table shows every view run so far in --out)")
-    repro.add_argument("--budget", default="cpu", choices=list(BUDGETS),
-                       help="smoke: seconds (CI); cpu: about an hour per figure and task on 2 cores (default); "
-                       "cpu-long: the paper's setting at 64², hours per task on 2 cores; "
-                       "paper: the authors' settings (GPU)")
-    repro.add_argument("--out", required=True, help="results folder; a rerun skips finished runs")
-    repro.add_argument("--episodes", type=int, default=100,
-                       help="robustness: test episodes per student and shift (default: 100)")
-    repro.add_argument("--factors", default="all", help="robustness: the shift factors, comma-separated, or all")
-    repro.add_argument("--levels", nargs="+", default=list(LEVELS), choices=LEVELS,
-                       help="robustness: the shift levels (default: easy hard)")
-    _workers_argument(repro, "robustness: parallel evaluation workers")
-    repro.add_argument("--gpus-per-run", type=float, default=0.0,
-                       help="with --executor ray: GPUs each run declares (e.g. 0.25 packs 4 runs per GPU)")
+    add_flags(repro, ReproduceOptions, require=True)
     repro.set_defaults(handler=_reproduce)
 
     from dexvil.demo import DemoConfig
@@ -393,30 +364,5 @@ def _add_run_commands(commands: argparse._SubParsersAction) -> None:
     demo.set_defaults(handler=_demo)
 
 
-def _camera_argument(parser: argparse.ArgumentParser, text: str) -> None:
-    parser.add_argument("--camera", action="append", help=text)
-
-
 def _json_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
-
-
-def _workers_argument(parser: argparse.ArgumentParser, text: str) -> None:
-    parser.add_argument("--workers", type=worker_count, default="auto",
-                        help=f"{text}: a number, or auto for this machine's cores (default: auto, {available_cores()} here)")
-
-
-def _variant_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--variant", default=DEFAULT_VARIANT, choices=expert_variants(),
-        help="hand_dapg: DAPG's policies (default); hand_vil: the same weights from hand_vil; "
-        "hand_vil_cp: hand_vil's other checkpoints",
-    )
-
-
-def _source_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--source",
-        help="base URL or folder laid out like shared/experts/ to fetch from "
-        "(default: $DEXVIL_EXPERTS_URL, else the public URLs)",
-    )

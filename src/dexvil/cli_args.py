@@ -4,7 +4,7 @@ A field's type picks the flag's kind: bool (`--x`, or `--no-x` when it defaults 
 (choices), int/float/str/Path, `tuple[int, ...]` (comma-separated) and `X | None`; a nested dataclass
 contributes its own fields. Metadata may rename the flag ("flag"), map choices to values ("choices":
 {"jsonl": False, ...}), take choices from a function ("choices_from": "module:function"), make a tuple field a
-repeatable flag ("repeat": True), make a field positional ("positional": True), or name a parser ("parse":
+repeatable flag ("repeat": True), make a field positional ("positional": True), name its value in the help ("metavar"), or name a parser ("parse":
 "workers" takes a number or auto, auto by default on the command line). A field named by
 several parts (`--seed` of a DAgger config and of its trainer) is one flag that sets all of them.
 """
@@ -111,8 +111,20 @@ def _add(parser: Any, field: Field, hint: Any, name: str, doc: str, suppress_def
             extra = {"action": "store_true"}
     elif "choices_from" in field.metadata:
         extra = {"choices": list(resolve(field.metadata["choices_from"])())}
+        if "nargs" in field.metadata:
+            extra["nargs"] = field.metadata["nargs"]
+            default = " ".join(default) if isinstance(default, tuple) else default
+        elif field.metadata.get("repeat"):
+            extra |= {"action": "append", "metavar": name.upper()}
+            default = ", ".join(default) if isinstance(default, tuple) else default
     elif typing.get_origin(_base(hint)) is typing.Literal:
         extra = {"choices": list(typing.get_args(_base(hint)))}
+    elif "nargs" in field.metadata:
+        item = typing.get_args(_base(hint))[0]
+        literal = typing.get_origin(item) is typing.Literal
+        extra = {"nargs": field.metadata["nargs"], **({"choices": list(typing.get_args(item))} if literal else
+                                                      {"type": item})}
+        default = " ".join(map(str, default)) if isinstance(default, tuple) else default
     elif field.metadata.get("repeat"):
         extra = {"action": "append", "metavar": name.upper()}
         default = ", ".join(default) if isinstance(default, tuple) else default
@@ -127,9 +139,11 @@ def _add(parser: Any, field: Field, hint: Any, name: str, doc: str, suppress_def
     if field.metadata.get("positional"):
         parser.add_argument(name, help=text, **extra)
         return
+    if "metavar" in field.metadata:
+        extra["metavar"] = field.metadata["metavar"]
     if require and default is MISSING:
         extra["required"] = True
-    if extra.get("action") == "append":
+    if extra.get("action") == "append" or "nargs" in extra:
         default = MISSING  # `build` takes the field's own default when the flag is not given
     parser.add_argument(flag, dest=name, help=text,
                         default=argparse.SUPPRESS if suppress_default else (None if default is MISSING else default),
@@ -166,7 +180,7 @@ def build(cls: type, namespace: argparse.Namespace, *, overrides: Mapping[str, A
             value = value.values[cls]
         if value is None and field.default is MISSING and field.default_factory is MISSING:
             raise argparse.ArgumentTypeError(f"--{name.replace('_', '-')} is required (or give --config)")
-        if value is None and field.metadata.get("repeat"):
+        if value is None and (field.metadata.get("repeat") or "nargs" in field.metadata):
             if field.default is MISSING:
                 raise argparse.ArgumentTypeError(f"--{name.replace('_', '-')} is required (or give --config)")
             continue  # not given: the field's default

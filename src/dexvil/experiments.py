@@ -141,6 +141,15 @@ BUDGETS: dict[str, Budget] = {
 }
 
 
+def experiment_names() -> tuple[str, ...]:
+    """What `dexvil reproduce` runs: the experiments and the robustness table."""
+    return (*EXPERIMENTS, "robustness")
+
+
+def budget_names() -> tuple[str, ...]:
+    return tuple(BUDGETS)
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """One run of an experiment."""
