@@ -91,56 +91,30 @@ def add_flags(parser: argparse.ArgumentParser | argparse._ArgumentGroup, cls: ty
 
 def _add(parser: Any, field: Field, hint: Any, name: str, doc: str, suppress_default: bool, require: bool) -> None:
     flag = "--" + name.replace("_", "-")
-    default = _default(field)
-    label = None  # the default as the help shows it, where it is not the value itself
-    extra: dict[str, Any] = {}
-    if "choices" in field.metadata:
-        labels = {value: label for label, value in field.metadata["choices"].items()}
-        default = labels.get(default, default)
-        extra = {"choices": list(field.metadata["choices"])}
-    elif field.metadata.get("parse") in _PARSERS:
-        parse, default = _PARSERS[field.metadata["parse"]]
-        extra = {"type": parse}
-        label = f"{default}, {available_cores()} here"
+    default, shown = _default(field), None  # `shown`: the default as the help writes it, where it is not the value
+    metadata = field.metadata
+    if "choices" in metadata:
+        default = {value: label for label, value in metadata["choices"].items()}.get(default, default)
+        extra: dict[str, Any] = {"choices": list(metadata["choices"])}
+    elif metadata.get("parse") in _PARSERS:
+        parse, default = _PARSERS[metadata["parse"]]
+        extra, shown = {"type": parse}, f"{default}, {available_cores()} here"
     elif _base(hint) is bool:
         if default is True:
-            flag = "--no-" + name.replace("_", "-")
-            extra = {"action": "store_false"}
-            doc = f"turn off (on by default): {doc}"
-        else:
-            extra = {"action": "store_true"}
-    elif "choices_from" in field.metadata:
-        extra = {"choices": list(resolve(field.metadata["choices_from"])())}
-        if "nargs" in field.metadata:
-            extra["nargs"] = field.metadata["nargs"]
-            default = " ".join(default) if isinstance(default, tuple) else default
-        elif field.metadata.get("repeat"):
-            extra |= {"action": "append", "metavar": name.upper()}
-            default = ", ".join(default) if isinstance(default, tuple) else default
-    elif typing.get_origin(_base(hint)) is typing.Literal:
-        extra = {"choices": list(typing.get_args(_base(hint)))}
-    elif "nargs" in field.metadata:
-        item = typing.get_args(_base(hint))[0]
-        literal = typing.get_origin(item) is typing.Literal
-        extra = {"nargs": field.metadata["nargs"], **({"choices": list(typing.get_args(item))} if literal else
-                                                      {"type": item})}
-        default = " ".join(map(str, default)) if isinstance(default, tuple) else default
-    elif field.metadata.get("repeat"):
-        extra = {"action": "append", "metavar": name.upper()}
-        default = ", ".join(default) if isinstance(default, tuple) else default
-    elif typing.get_origin(_base(hint)) is tuple:
-        extra = {"type": _comma_separated(typing.get_args(_base(hint))[0]), "metavar": "N,N,…"}
-        default = ",".join(map(str, default)) if isinstance(default, tuple) else default
+            flag, doc = "--no-" + name.replace("_", "-"), f"turn off (on by default): {doc}"
+        extra = {"action": "store_false" if default is True else "store_true"}
     else:
-        extra = {"type": _base(hint)}
-    shown = "" if default in (None, MISSING, "") or extra.get("action") in ("store_true", "store_false") \
-        else f" (default: {label or default})"
-    text = (doc or name).replace("%", "%%") + shown
-    if field.metadata.get("positional"):
+        extra = _values(metadata, hint)
+        if isinstance(default, tuple):
+            separator = " " if "nargs" in extra else ", " if extra.get("action") == "append" else ","
+            shown = separator.join(map(str, default))
+    quiet = default in (None, MISSING, "", ()) or extra.get("action") in ("store_true", "store_false")
+    text = (doc or name).replace("%", "%%") + ("" if quiet else f" (default: {shown or default})")
+    if "metavar" in metadata:
+        extra["metavar"] = metadata["metavar"]
+    if metadata.get("positional"):
         parser.add_argument(name, help=text, **extra)
         return
-    if "metavar" in field.metadata:
-        extra["metavar"] = field.metadata["metavar"]
     if require and default is MISSING:
         extra["required"] = True
     if extra.get("action") == "append" or "nargs" in extra:
@@ -148,6 +122,27 @@ def _add(parser: Any, field: Field, hint: Any, name: str, doc: str, suppress_def
     parser.add_argument(flag, dest=name, help=text,
                         default=argparse.SUPPRESS if suppress_default else (None if default is MISSING else default),
                         **extra)
+
+
+def _values(metadata: Mapping[str, Any], hint: Any) -> dict[str, Any]:
+    """argparse's arguments for a field that takes values: their type or choices, and how many (a tuple field:
+    several after the flag with "nargs", the flag repeated with "repeat", else comma-separated)."""
+    base = _base(hint)
+    many = typing.get_origin(base) is tuple
+    item = typing.get_args(base)[0] if many else base
+    if many and "nargs" not in metadata and not metadata.get("repeat"):
+        return {"type": _comma_separated(item), "metavar": "N,N,…"}
+    if "choices_from" in metadata:
+        values: dict[str, Any] = {"choices": list(resolve(metadata["choices_from"])())}
+    elif typing.get_origin(item) is typing.Literal:
+        values = {"choices": list(typing.get_args(item))}
+    else:
+        values = {"type": item}
+    if "nargs" in metadata:
+        values["nargs"] = metadata["nargs"]
+    elif metadata.get("repeat"):
+        values["action"] = "append"
+    return values
 
 
 def _comma_separated(item: type):
