@@ -43,6 +43,15 @@ class CollectReport:
     def frames_per_second(self) -> float:
         return self.frames_now / self.seconds if self.seconds else 0.0
 
+    def describe(self, config: CollectConfig) -> str:
+        """One line: episodes finished and kept, what this run recorded, how fast, the expert's success."""
+        rate = "n/a" if self.source_success_rate is None else f"{self.source_success_rate:.2f}"
+        rejected = f", {self.rejected} rejected by --only-success" if config.only_success else ""
+        return (f"{self.path}: {self.episodes}/{config.episodes} episodes finished, {self.kept} kept{rejected}; "
+                f"this run recorded {self.recorded_now} episodes, {self.frames_now} frames in {self.seconds:.1f} s "
+                f"({self.frames_per_second:.0f} frames/s), expert success {rate}; "
+                f"file {self.path.stat().st_size / 2**20:.1f} MiB")
+
 
 def collect(config: CollectConfig, *, progress: bool = True) -> CollectReport:
     """Collect `config.episodes` expert episodes into `config.out` (resuming an existing file)."""

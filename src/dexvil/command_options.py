@@ -169,6 +169,14 @@ class ExpertImportOptions:
 
 
 @dataclass(frozen=True)
+class InfoOptions:
+    """A dataset's episodes, frames, success, cameras, bytes per frame and broken episodes."""
+
+    path: Path = field(metadata={"positional": True})
+    """HDF5 dataset"""
+
+
+@dataclass(frozen=True)
 class ExportOptions:
     """A dataset in another library's format."""
 

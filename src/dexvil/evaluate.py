@@ -138,6 +138,30 @@ def evaluate_expert(task: str, variant: str, episodes: int, *, seed: int, worker
     return summarize(results), results
 
 
+def expert_report(task: str, variant: str, episodes: int, *, seed: int, workers: int = 1, progress: bool = True,
+                  horizon: int | None = None, source: str | None = None) -> dict:
+    """`evaluate_expert` as the JSON report `dexvil experts eval` prints (summary and per-episode results)."""
+    from dexvil.tasks import get_task
+
+    summary, results = evaluate_expert(task, variant, episodes, seed=seed, workers=workers, progress=progress,
+                                       horizon=horizon, source=source)
+    return {"task": task, "variant": variant, "horizon": horizon or get_task(task).horizon,
+            "seeds": [seed, seed + episodes - 1], **summary.as_dict(), "per_episode": [vars(r) for r in results]}
+
+
+def describe_report(report: dict) -> str:
+    """One line of an expert's (`expert_report`) or a run's (`evaluate_run`) report."""
+    low, high = report["success_ci95"]
+    figures = (f"success {report['success_rate']:.2f} (95% CI {low:.2f}-{high:.2f}) over {report['episodes']} "
+               f"episodes, mean return {report['mean_return']:.1f}, {report['seconds_per_episode']:.2f} s/episode")
+    if "variant" in report:
+        return f"{report['task']} ({report['variant']}, horizon {report['horizon']}): {figures}"
+    shift = report.get("shift") or {}
+    shifted = f" under {'+'.join(shift['factors'])} ({shift['level']})" if shift.get("factors") else ""
+    video = f"; video: {report['video']}" if report.get("video") else ""
+    return f"{report['run']} on {report['task']}{shifted}: {figures.replace(' episodes', ' held-out episodes')}{video}"
+
+
 def evaluate_run(run: Path, episodes: int, *, seed: int = 10000, workers: int = 1, progress: bool = True,
                  reuse: bool = False, shift: Sequence[str] = (), shift_level: str = "easy") -> dict:
     """A trained run's student on held-out seeds seed … seed+episodes-1, under the visual `shift` factors at

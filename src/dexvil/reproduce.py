@@ -80,6 +80,12 @@ def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, 
     return [read_json(spec.folder(out) / RESULT, "delete it to rerun that run") for spec in runs]
 
 
+def describe_result(result: dict) -> str:
+    """One line of a run's result: task, run name, seed, final success, wall time."""
+    return (f"{result['task']:<9} {result['name']:<22} seed {result['seed']}: success {result['success_rate']:.2f} "
+            f"({result['wall_seconds']:.0f} s)")
+
+
 def _run(env: None, context: tuple[str, Path, bool], spec: RunSpec) -> Path:
     """The executor's job: `run_and_save(spec, *context)`."""
     return run_and_save(spec, *context)

@@ -145,6 +145,14 @@ TASKS: dict[str, TaskSpec] = {}
 """Every registered task, by name (`dexvil.registration.register_task` adds one)."""
 
 
+def describe_tasks() -> str:
+    """A table of the registered tasks: gymnasium id, horizon, success rule, cameras (`dexvil tasks`)."""
+    lines = [f"{'task':<9} {'gymnasium-robotics id':<29} {'horizon':>7} {'success':>9}  cameras"]
+    lines += [f"{spec.name:<9} {spec.env_id:<29} {spec.horizon:>7} {'>' + str(spec.success_steps) + ' steps':>9}"
+              f"  {', '.join(spec.cameras)}" for spec in TASKS.values()]
+    return "\n".join(lines)
+
+
 def task_names() -> list[str]:
     """The registered tasks' names (the CLI's choices)."""
     return list(TASKS)

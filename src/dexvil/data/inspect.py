@@ -41,6 +41,20 @@ class DatasetInfo:
     broken: dict[str, str]
     """Episode name → what is wrong with it."""
 
+    def describe(self) -> str:
+        """The info as lines of text (`dexvil dataset info`)."""
+        rate = "n/a" if self.source_success_rate is None else f"{self.source_success_rate:.2f}"
+        lines = [f"{self.path} ({self.file_bytes / 2**20:.1f} MiB)",
+                 f"  task {self.task}, cameras {', '.join(self.cameras)}, {self.size}×{self.size} px, "
+                 f"quality {self.quality}",
+                 f"  episodes {self.episodes} (train {self.train_episodes}, valid {self.valid_episodes}), rejected "
+                 f"{self.rejected_episodes}, frames {self.frames} per camera, source success {rate}"]
+        lines += [f"  {camera}: {stored:.0f} bytes per frame on disk ({self.raw_bytes_per_frame} raw, "
+                  f"{self.raw_bytes_per_frame / stored if stored else 0:.1f}× smaller)"
+                  for camera, stored in self.bytes_per_frame.items()]
+        lines += [f"  broken: {name}: {problem}" for name, problem in self.broken.items()]
+        return "\n".join(lines)
+
     def as_dict(self) -> dict:
         return asdict(self)
 

@@ -82,6 +82,10 @@ class LeRobotExport:
     cameras: tuple[str, ...]
     seconds: float
 
+    def describe(self) -> str:
+        return (f"{self.path}: LeRobot v3.0 dataset, {self.episodes} episodes, {self.frames} frames at {self.fps} "
+                f"fps, videos of {', '.join(self.cameras)}, in {self.seconds:.1f} s")
+
 
 def image_feature(camera: str) -> str:
     """LeRobot's feature name of a camera's frames."""
