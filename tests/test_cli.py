@@ -162,10 +162,10 @@ def test_each_algorithm_shows_only_its_own_flags(capsys):
 def test_a_bug_in_library_code_keeps_its_traceback(monkeypatch):
     import dexvil.cli
 
-    def broken(args):
+    def broken():
         raise ValueError("a bug, not bad input")
 
-    monkeypatch.setattr(dexvil.cli, "_tasks", broken)
+    monkeypatch.setattr(dexvil.cli, "describe_tasks", broken)  # the library code `dexvil tasks` calls
     with pytest.raises(ValueError, match="a bug, not bad input"):
         dexvil.cli.main(["tasks"])
 
