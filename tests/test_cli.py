@@ -191,3 +191,41 @@ def test_corrupt_run_files_are_one_sentence_naming_the_file(door_dataset, tmp_pa
         assert main([arg.format(run=broken) for arg in argv]) == 2, name
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and message in err and str(broken) in err, err
+
+
+def test_flags_from_a_dataclass_take_paths_lists_positionals_and_required_values(tmp_path, capsys):
+    """`cli_args` as every command uses it: a positional Path, a required flag, a repeatable tuple flag, a tuple
+    flag of several values, choices from a function and from a Literal, and defaults kept where a flag is absent."""
+    import argparse
+    from dataclasses import dataclass, field
+    from pathlib import Path
+    from typing import Literal
+
+    from dexvil.cli_args import add_flags, build
+
+    @dataclass(frozen=True)
+    class Options:
+        run: Path = field(metadata={"positional": True})
+        """a run"""
+        task: str = field(metadata={"choices_from": "dexvil.tasks:task_names"})
+        """a task"""
+        cameras: tuple[str, ...] = field(default=("vil_camera",), metadata={"flag": "camera", "repeat": True})
+        """a camera (repeatable)"""
+        levels: tuple[Literal["easy", "hard"], ...] = field(default=("easy", "hard"), metadata={"nargs": "+"})
+        """levels"""
+        out: Path | None = None
+        """an output"""
+
+    parser = argparse.ArgumentParser()
+    add_flags(parser, Options, require=True)
+    given = build(Options, parser.parse_args([str(tmp_path), "--task", "pen", "--camera", "a", "--camera", "b",
+                                              "--levels", "hard", "--out", "x.png"]))
+    assert given == Options(run=tmp_path, task="pen", cameras=("a", "b"), levels=("hard",), out=Path("x.png"))
+    assert build(Options, parser.parse_args(["r", "--task", "door"])) == Options(run=Path("r"), task="door")
+    for argv, complaint in ((["r"], "the following arguments are required: --task"),
+                            (["r", "--task", "cup"], "invalid choice: 'cup'"),
+                            (["r", "--task", "pen", "--levels", "medium"], "invalid choice: 'medium'")):
+        with pytest.raises(SystemExit):
+            parser.parse_args(argv)
+        assert complaint in capsys.readouterr().err
+    assert "(default: easy hard)" in parser.format_help() and "(default: vil_camera)" in parser.format_help()
