@@ -22,7 +22,7 @@ from dexvil.shifts import Level
 from dexvil.encoders import ENCODERS, default_options
 from dexvil.errors import ConfigError, DexvilError
 from dexvil.jsonio import read_json, write_json
-from dexvil.registry import Registry, resolve
+from dexvil.registry import Registry, check_options, resolve
 from dexvil.tasks import FRAME_SIZE, get_task
 
 RUN_FORMAT = "dexvil-run-v1"
@@ -243,11 +243,7 @@ class ModelType:
         if self.options is None:
             raise ConfigError(f"The {self.name} model type has no options dataclass: students are not composed "
                               "from it (its algorithm builds its own).")
-        known = {item.name for item in fields(self.options)}
-        unknown = sorted(set(options) - known)
-        if unknown:
-            raise ConfigError(f"The {self.name} policy has no option {', '.join(unknown)}"
-                              f"{': its options are ' + ', '.join(sorted(known)) if known else ''}.")
+        check_options(self.options, options, f"{self.name} policy")
         return self.config(**observation, **options)
 
 

@@ -9,11 +9,10 @@ A new encoder is a builder plus one `register_encoder` line; its options datacla
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import Any
 
-from dexvil.errors import ConfigError
-from dexvil.registry import Registry, resolve
+from dexvil.registry import Registry, check_options, resolve
 
 
 @dataclass(frozen=True)
@@ -45,11 +44,7 @@ class Encoder:
 
     def parse(self, options: Mapping[str, Any]) -> Any:
         """The options dataclass from a dict, with one sentence for a key it does not have."""
-        known = {field.name for field in fields(self.options)}
-        unknown = sorted(set(options) - known)
-        if unknown:
-            raise ConfigError(f"The {self.name} encoder has no option {', '.join(unknown)}"
-                              f"{': its options are ' + ', '.join(sorted(known)) if known else ''}.")
+        check_options(self.options, options, f"{self.name} encoder")
         return self.options(**options)
 
 

@@ -8,7 +8,8 @@ which one a command needs).
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import fields
 from typing import Any, Generic, TypeVar
 
 from dexvil.errors import ConfigError
@@ -44,6 +45,16 @@ class Registry(Generic[T]):
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._entries)
+
+
+def check_options(options: type, values: Mapping[str, Any], owner: str) -> None:
+    """Refuse a key that a plug-in's options dataclass does not have, in one sentence ("The act policy has no
+    option down_dims: its options are …")."""
+    known = {item.name for item in fields(options)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ConfigError(f"The {owner} has no option {', '.join(unknown)}"
+                          f"{': its options are ' + ', '.join(sorted(known)) if known else ''}.")
 
 
 def resolve(target: str | Callable[..., Any] | type) -> Any:
