@@ -61,9 +61,9 @@ def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, 
     if experiment == "table1":
         _table1_views_sheet(BUDGETS[budget].for_task("pen"), Path(out))
     todo = [spec for spec in runs if not (spec.folder(out) / RESULT).is_file()]
-    if experiment == "few-demo":  # before the runs, which may go in parallel
+    if experiment == "few-demo":  # once per task and seed, before the runs, which may go in parallel
         for spec in {(spec.task, spec.seed): spec for spec in todo}.values():
-            _few_demos(spec, budget_for(spec, budget), Path(out))
+            _collect_few_demos(spec, budget_for(spec, budget), Path(out))
     on_ray = executor == "ray"
     runner = get_executor(executor, workers=max(1, len(todo)) if on_ray else 1,
                           resources=Resources(cpus=BUDGETS[budget].workers, gpus=gpus_per_run))
@@ -254,7 +254,10 @@ def _few_demo(spec: RunSpec, budget: Budget, root: Path, folder: Path, progress:
     """BC of one policy class on the seed's few demonstrations (every one trained on, none held out), evaluated on
     validation seeds every `eval_every` epochs."""
     settings = budget.few_demo
-    demos = _few_demos(spec, budget, root)
+    demos = _few_demos_path(spec, root)
+    if not demos.is_file():
+        raise ConfigError(f"{demos} holds no demonstrations yet: `reproduce` collects them before the runs "
+                          f"(`dexvil reproduce few-demo --tasks {spec.task} …`).")
     policy, augment, touch = spec.few_demo_student()
     trainer = TrainConfig(epochs=settings.epochs, batch_size=settings.batch_size, seed=spec.seed, augment=augment,
                           hold_out=False, eval_every=settings.eval_every, eval_episodes=settings.eval_episodes,
@@ -272,15 +275,18 @@ def _few_demo(spec: RunSpec, budget: Budget, root: Path, folder: Path, progress:
     return curve
 
 
-def _few_demos(spec: RunSpec, budget: Budget, root: Path) -> Path:
-    """The seed's demonstrations of the task, which all its policy classes learn from (collected once: seeds
-    1000·k + i of the training range)."""
+def _few_demos_path(spec: RunSpec, root: Path) -> Path:
+    """Where the seed's demonstrations of the task are, which all its policy classes learn from."""
+    return Path(root) / spec.experiment / spec.task / "demos" / f"seed{spec.seed}.hdf5"
+
+
+def _collect_few_demos(spec: RunSpec, budget: Budget, root: Path) -> None:
+    """The seed's demonstrations (seeds 1000·k + i of the training range), collected or completed."""
     from dexvil.collect import CollectConfig, collect
 
-    path = Path(root) / spec.experiment / spec.task / "demos" / f"seed{spec.seed}.hdf5"
-    collect(CollectConfig(task=spec.task, episodes=budget.few_demo.demos, out=path, size=budget.few_demo.size,
-                          seed=1000 * spec.seed, variant=budget.expert, workers=budget.workers), progress=False)
-    return path
+    collect(CollectConfig(task=spec.task, episodes=budget.few_demo.demos, out=_few_demos_path(spec, root),
+                          size=budget.few_demo.size, seed=1000 * spec.seed, variant=budget.expert,
+                          workers=budget.workers), progress=False)
 
 
 _SECONDS_PER_ITERATION = 50
