@@ -81,14 +81,14 @@ class FrameStudent(nn.Module):
     def __init__(self, config: ObservationConfig, *, fused: bool = True) -> None:
         super().__init__()
         self.config = config
-        late = config.fusion == "late"
+        self.tokens = config.frames if config.fusion == "late" else 1
+        channels_in = 3 * config.frames // self.tokens  # one frame's 3 channels, or the stack's 3K
         encoder = ENCODERS.get(config.encoder)
-        self.encoder = encoder.make(3 * (1 if late else config.frames), config.image_size, config.channels,
-                                    config.batch_norm, config.encoder_options)
+        self.encoder = encoder.make(channels_in, config.image_size, config.channels, config.batch_norm,
+                                    config.encoder_options)
         with torch.no_grad():
-            probe = torch.zeros(1, 3 * (1 if late else config.frames), config.image_size, config.image_size)
+            probe = torch.zeros(1, channels_in, config.image_size, config.image_size)
             self.token_dim = self.encoder(probe).flatten(1).shape[1]
-        self.tokens = config.frames if late else 1
         if fused:
             dropout = nn.Dropout(config.dropout) if encoder.dropout else nn.Identity()
             self.features = nn.Sequential(nn.Flatten(), dropout, nn.Linear(self.tokens * self.token_dim,
@@ -199,7 +199,7 @@ class VisuomotorPolicy(FrameStudent):
 
     def __init__(self, config: ModelConfig) -> None:
         super().__init__(config)
-        side = config.proprio_dim * config.use_proprio + config.touch_dim * config.use_touch
+        side = self.fused_dim - config.feature_dim  # the proprio and touch the head is fed
         self.head = nn.Sequential(
             nn.Linear(config.feature_dim + side, config.hidden_dim + side), nn.Tanh(),
             nn.Linear(config.hidden_dim + side, config.action_dim),

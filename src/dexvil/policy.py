@@ -128,7 +128,6 @@ class StudentPolicy:
         config = model.config
         self.cache_frames = cache_frames and isinstance(model, FrameStudent) and config.fusion == "late"
         self._encoder = _fold_batch_norm(model.encoder) if self.cache_frames else None
-        self.horizon = getattr(model, "horizon", 1)
         self.action_steps = getattr(config, "action_steps", 1)
         self.ensemble = getattr(config, "ensemble", 0.0)
         self.reset()
