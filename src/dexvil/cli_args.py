@@ -3,9 +3,10 @@
 A field's type picks the flag's kind: bool (`--x`, or `--no-x` when it defaults to True), `Literal[...]`
 (choices), int/float/str/Path, `tuple[int, ...]` (comma-separated) and `X | None`; a nested dataclass
 contributes its own fields. Metadata may rename the flag ("flag"), map choices to values ("choices":
-{"jsonl": False, ...}), take choices from a function ("choices_from": "module:function"), make a tuple field a
-repeatable flag ("repeat": True), make a field positional ("positional": True), name its value in the help ("metavar"), or name a parser ("parse":
-"workers" takes a number or auto, auto by default on the command line). A field named by
+{"jsonl": False, ...}), take choices from a function ("choices_from": "module:function"), make a tuple field
+a repeatable flag ("repeat": True) or one of several values ("nargs": "+"), make a field positional
+("positional": True), name its value in the help ("metavar"), or name a parser ("parse": "workers" takes a
+number or auto, auto by default on the command line). A field named by
 several parts (`--seed` of a DAgger config and of its trainer) is one flag that sets all of them.
 """
 

@@ -79,16 +79,21 @@ def measured_cells(runs: Sequence[dict]) -> list[str]:
     validation = final_cell(runs) if test is None else cell(runs, "validation")
     per_seed = [final_evaluation(r) or {"success_rate": r["success_rate"]} for r in runs]
     expert = [r["test"]["expert_success_rate"] for r in runs if "test" in r]
-    minutes = sorted(r["wall_seconds"] / 60 for r in runs)
-    wall = f"{minutes[0]:.0f} min" if round(minutes[0]) == round(minutes[-1]) else \
-        f"{minutes[0]:.0f}-{minutes[-1]:.0f} min"
     last = runs[0]["curve"][-1]
     return [_value(test), ", ".join(f"{p['success_rate']:.2f}" for p in per_seed),
             f"{expert[0]:.2f}" if expert else "–",
             f"{test[0] / expert[0]:.2f}" if expert and expert[0] else "–",
             _value(validation, bold=False), str(len(runs)),
             _joined(f"{r.get('size', r['settings']['size'])}²" for r in runs),
-            f"{last['trajectories']}, {last.get('steps', '–')}", wall]
+            f"{last['trajectories']}, {last.get('steps', '–')}", _wall_time(runs)]
+
+
+def _wall_time(runs: Sequence[dict]) -> str:
+    """The runs' wall time per seed in minutes: one number, or the range over seeds."""
+    minutes = sorted(r["wall_seconds"] / 60 for r in runs)
+    if round(minutes[0]) == round(minutes[-1]):
+        return f"{minutes[0]:.0f} min"
+    return f"{minutes[0]:.0f}-{minutes[-1]:.0f} min"
 
 
 def _value(measured: tuple[float, tuple[float, float], str] | None, bold: bool = True) -> str:
@@ -149,7 +154,6 @@ def few_demo_table(results: Sequence[dict]) -> list[str]:
         paper = PAPER_FEW_DEMO.get(task, {})
         test = cell(seeds, "test")
         expert = [r["test"]["expert_success_rate"] for r in seeds if "test" in r]
-        minutes = [r["wall_seconds"] / 60 for r in seeds]
         last = seeds[0]["curve"][-1]
         per_seed = ", ".join(f"{p:.2f}; {r['test']['success_rate']:.2f}" if "test" in r else f"{p:.2f}"
                              for p, r in zip(protocol, seeds))
@@ -157,8 +161,7 @@ def few_demo_table(results: Sequence[dict]) -> list[str]:
         lines.append("| " + " | ".join([
             task, name.replace("/", ", "), *references,
             f"{protocol.mean():.2f}{spread}", _value(test), per_seed, f"{np.mean(expert):.2f}" if expert else "–",
-            str(len(seeds)), f"{last['epoch']}, {last['steps']}",
-            f"{min(minutes):.0f}-{max(minutes):.0f} min" if len(seeds) > 1 else f"{minutes[0]:.0f} min"]) + " |")
+            str(len(seeds)), f"{last['epoch']}, {last['steps']}", _wall_time(seeds)]) + " |")
     return lines
 
 
