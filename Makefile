@@ -11,12 +11,12 @@ ifneq ($(wildcard $(SHARED_EXPERTS)/hand_dapg),)
 export DEXVIL_EXPERTS_URL ?= $(SHARED_EXPERTS)
 endif
 
-.PHONY: install demo test test-all bench
+.PHONY: install demo test test-all docs bench
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev,rl,ray,lerobot,tensorboard]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,docs,rl,ray,lerobot,tensorboard]'
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -25,10 +25,15 @@ demo: $(STAMP)
 	$(BIN)/dexvil demo
 
 test: $(STAMP)
+	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q
 
 test-all: $(STAMP)
+	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q -m ''
+
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_env.py

@@ -1,6 +1,6 @@
 """What the augmentations do to a training batch, by eye: a PNG grid of frame stacks as the network sees them,
-unshifted, shifted one way per episode (dexvil before `dexvil.augment`), with `augment_batch`'s shift (one per
-sample), with DrQ's pad-and-random-crop (Kostrikov et al. 2020: replicate-pad 4 px, crop back at a random
+unshifted, shifted one way per episode (dexvil before `dexvil.networks.augment`), with `augment_batch`'s
+shift (one per sample), with DrQ's pad-and-random-crop (Kostrikov et al. 2020: replicate-pad 4 px, crop back at a random
 offset, independently per sample) and with `augment_batch`'s colour jitter.
 
     python benchmarks/augment_grid.py --task pen --size 64 --out augment_grid.png
@@ -23,9 +23,9 @@ import matplotlib.pyplot as plt
 import torch
 import torch.nn.functional as F
 
-from dexvil.augment import augment_batch, random_shift
-from dexvil.collect import CollectConfig, collect
 from dexvil.data.dataset import DemoDataset, sample_order
+from dexvil.jobs.collect import CollectConfig, collect
+from dexvil.networks.augment import augment_batch, random_shift
 
 
 def drq_shift(stacks: torch.Tensor, pad: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:

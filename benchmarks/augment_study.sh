@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Does shift augmentation help pen BC? 200 hand_vil_cp demonstrations at 64² (training seeds 0-199), 10 epochs,
 # evaluated on validation seeds 10000-10099 every 5 epochs: no augmentation, and the per-sample shift of
-# dexvil.augment. With a checkout of 065cd7e in OLD_SRC, also the per-episode shift that came before it.
+# dexvil.networks.augment. With a checkout of 065cd7e in OLD_SRC, also the per-episode shift that came before it.
 #
 #     bash benchmarks/augment_study.sh OUT [OLD_SRC]
 #

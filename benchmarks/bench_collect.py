@@ -20,8 +20,8 @@ from pathlib import Path
 
 import h5py
 
-from dexvil.collect import CollectConfig, collect
 from dexvil.data.inspect import inspect_dataset
+from dexvil.jobs.collect import CollectConfig, collect
 
 
 def run(task: str, episodes: int, workers: int, quality: str, folder: Path, compression: str = "gzip") -> dict:

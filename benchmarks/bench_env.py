@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 
 import dexvil
-from dexvil.render import create_renderer, without_shadows
+from dexvil.sim.renderer import create_renderer, without_shadows
 
 
 def steps_per_second(env: dexvil.VisualHandEnv, steps: int, seed: int) -> float:

@@ -28,7 +28,7 @@ def child(task: str, steps: int, episodes: int) -> dict[str, float]:
     import numpy as np
 
     import dexvil
-    from dexvil.collect import CollectConfig, collect
+    from dexvil.jobs.collect import CollectConfig, collect
 
     rates = {}
     for size in (64, 128):

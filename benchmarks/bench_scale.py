@@ -21,14 +21,14 @@ import tempfile
 import time
 from pathlib import Path
 
-from dexvil.cli import main as dexvil
-from dexvil.collect import CollectConfig, collect
+from dexvil.cli.commands import main as dexvil
+from dexvil.jobs.collect import CollectConfig, collect
 
 
 def collection(task: str, size: int, episodes: int, workers: list[int], folder: Path) -> list[dict]:
     import ray
 
-    from dexvil.ray_workers import ensure_ray
+    from dexvil.execution.ray_workers import ensure_ray
 
     ensure_ray()  # Ray's start-up is a one-off cost, not part of the per-run figure
     rows = []

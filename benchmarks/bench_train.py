@@ -48,14 +48,14 @@ import torch
 from torch import nn
 from torch.utils.flop_counter import FlopCounterMode
 
-from dexvil.collect import CollectConfig, collect
-from dexvil.config import MODELS
+from dexvil.core.config import MODELS
+from dexvil.core.tasks import get_task
 from dexvil.data.dataset import DemoDataset, sample_order
-from dexvil.memory import keep_freed_memory
-from dexvil.models import ModelConfig, VisuomotorPolicy
-from dexvil.policy import StudentPolicy
-from dexvil.rollout import EnvConfig, run_episodes
-from dexvil.tasks import get_task
+from dexvil.execution.memory import keep_freed_memory
+from dexvil.jobs.collect import CollectConfig, collect
+from dexvil.networks.models import ModelConfig, VisuomotorPolicy
+from dexvil.networks.policy import StudentPolicy
+from dexvil.sim.rollout import EnvConfig, run_episodes
 
 TASK = "door"
 
@@ -439,7 +439,7 @@ def main() -> None:
     measure("options", "flatten", 64, "baseline", 256, 2, option="baseline, batch 256")
     for size in sizes:
         measure("options", "flatten", size, "windows", 128, 2, option="encode once, glibc default malloc")
-    # Phase 2, memory kept as dexvil's training keeps it (`dexvil.memory`): the rest.
+    # Phase 2, memory kept as dexvil's training keeps it (`dexvil.execution.memory`): the rest.
     keep_freed_memory()
     report["limit"] = {str(threads): conv_limit(threads) for threads in threads_list}
     for encoder, size, batch, threads in grid:

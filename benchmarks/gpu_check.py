@@ -25,8 +25,8 @@ from pathlib import Path
 import torch
 from bench_train import dataset, train_row
 
-from dexvil.cli import main as dexvil
-from dexvil.collect import CollectConfig, collect
+from dexvil.cli.commands import main as dexvil
+from dexvil.jobs.collect import CollectConfig, collect
 
 
 def rendering(folder: Path, workers: list[int], episodes: int) -> list[dict]:

@@ -19,8 +19,8 @@ import json
 from pathlib import Path
 
 from dexvil.algos.bc import TrainConfig, train_bc
-from dexvil.collect import CollectConfig, collect
-from dexvil.workers import available_cores
+from dexvil.execution.workers import available_cores
+from dexvil.jobs.collect import CollectConfig, collect
 
 
 def main() -> None:

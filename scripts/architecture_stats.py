@@ -1,4 +1,4 @@
-"""Figures of dexvil's structure: cli.py's size, the longest functions, and import cycles between its modules.
+"""Figures of dexvil's structure: the CLI module's size, the longest functions, and import cycles between its modules.
 
     python scripts/architecture_stats.py [SRC]   (default: src/dexvil)
 
@@ -76,9 +76,9 @@ def main() -> None:
             if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
                 functions.append((node.end_lineno - node.lineno + 1, f"{name}.{node.name}"))
     functions.sort(reverse=True)
-    cli = root / "cli.py"
+    cli = next((path for path in (root / "cli" / "commands.py", root / "cli.py") if path.exists()), None)
     print(f"modules: {len(files)}, lines: {sum(len(p.read_text().splitlines()) for p in files)}")
-    print(f"cli.py lines: {len(cli.read_text().splitlines()) if cli.exists() else 0}")
+    print(f"cli lines ({cli.relative_to(root) if cli else 'none'}): {len(cli.read_text().splitlines()) if cli else 0}")
     print("longest functions: " + ", ".join(f"{qual} {lines}" for lines, qual in functions[:5]))
     found = cycles(graph)
     print(f"import cycles: {len(found)}" + "".join(f"\n  {' <-> '.join(c)}" for c in found))

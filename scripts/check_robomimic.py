@@ -43,7 +43,7 @@ import robomimic.utils.obs_utils as ObsUtils
 import torch
 from robomimic.config import config_factory
 
-from dexvil.evaluate import evaluate
+from dexvil.jobs.evaluate import evaluate
 
 EXPERIMENT = "dexvil_bc"
 DONE = "finished run successfully!"

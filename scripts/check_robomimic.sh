@@ -2,7 +2,7 @@
 # Proof that robomimic (0.3.0) trains on a dexvil dataset and that dexvil's parallel held-out evaluation
 # runs its checkpoint: collects 100 door demos at 64×64 with dexvil, trains robomimic's BC on them with
 # robomimic's own train script (10 epochs × 100 gradient steps), evaluates the saved checkpoint on 100
-# held-out episodes with `dexvil.evaluate.evaluate` (2 workers) and prints a table
+# held-out episodes with `dexvil.jobs.evaluate.evaluate` (2 workers) and prints a table
 # (scripts/check_robomimic.py); fails below 0.5 success. Not part of `make test`. Takes ~25 min on 2 busy
 # CPU cores (collect ~2, train ~18, evaluate ~4), plus ~5 min the first time to build the side venv.
 # Measured: 0.71 success [0.61, 0.79] on 100 held-out doors after 17.7 min of training.

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Mutation score of five modules (issue 16): evaluate.py, experts/pickle_reader.py, data/dataset.py,
-# rewards.py and the DAgger β schedule (algos/beta.py), each against its own fast subset of the tests.
+# Mutation score of five modules (issue 16): jobs/evaluate.py, experts/pickle_reader.py, data/dataset.py,
+# sim/rewards.py and the DAgger β schedule (algos/beta.py), each against its own fast subset of the tests.
 # Not part of `make test`. Prints a table per module (mutants, killed, survived, timeout, suspicious,
 # % killed) and a summary table; the survivors' names and diffs are in $MUT_WORK/<module>/survivors.txt.
 # "survived" includes mutants that no selected test reaches ("no tests"); "suspicious" includes mutants
@@ -43,10 +43,10 @@ MUT_WORK="$(cd "$MUT_WORK" && pwd)"
 # tests of test_experts.py, test_rollout.py's parallel video), which every mutant of a function they reach
 # would rerun.
 declare -A SOURCE=(
-    [evaluate]=src/dexvil/evaluate.py
+    [evaluate]=src/dexvil/jobs/evaluate.py
     [pickle_reader]=src/dexvil/experts/pickle_reader.py
     [dataset]=src/dexvil/data/dataset.py
-    [rewards]=src/dexvil/rewards.py
+    [rewards]=src/dexvil/sim/rewards.py
     [beta]=src/dexvil/algos/beta.py
 )
 declare -A TESTS=(

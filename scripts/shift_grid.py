@@ -16,9 +16,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from dexvil.env import make_env
-from dexvil.shifts import FACTORS, LEVELS
-from dexvil.tasks import TASKS
+from dexvil.core.shifts import FACTORS, LEVELS
+from dexvil.core.tasks import TASKS
+from dexvil.sim.env import make_env
 
 
 def main() -> None:

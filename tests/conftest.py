@@ -60,7 +60,7 @@ def session_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="session")
 def door_dataset(tmp_path_factory, session_cache) -> Path:
     """3 door expert episodes at 32×32 from two cameras, collected by 2 workers (read-only for tests)."""
-    from dexvil.collect import CollectConfig, collect
+    from dexvil.jobs.collect import CollectConfig, collect
 
     path = tmp_path_factory.mktemp("data") / "door.hdf5"
     report = collect(

@@ -1,11 +1,12 @@
-"""Augmentation (`dexvil.augment`): one shift and one colour change per sample, every frame of its stack alike,
-however many frames the batch's samples share; the training loop's batches go through it."""
+"""Augmentation (`dexvil.networks.augment`): one shift and one colour change per sample, every frame of its stack
+alike, however many frames the batch's samples share; the training loop's batches go through it."""
 
 from __future__ import annotations
 
 import torch
 
-from dexvil.augment import augment_batch, color_jitter, random_shift
+from dexvil.networks.augment import augment_batch, color_jitter, random_shift
+
 
 def _shift_of(shifted: torch.Tensor, frame: torch.Tensor, pad: int) -> list[tuple[int, int]]:
     """Every (dy, dx) within ±pad that turns `frame` into `shifted` (edges replicated)."""

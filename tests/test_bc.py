@@ -12,9 +12,10 @@ from PIL import Image, ImageSequence
 from tensorboard_events import tensorboard_images, tensorboard_scalars
 
 from dexvil.algos.bc import PolicyOptions, TrainConfig, TrainingDiverged, scheduled_lr, train_bc
-from dexvil.cli import main
-from dexvil.collect import CollectConfig, collect
-from dexvil.policy import CheckpointError, StudentPolicy, load_model, read_run_config
+from dexvil.cli.commands import main
+from dexvil.jobs.collect import CollectConfig, collect
+from dexvil.networks.policy import CheckpointError, StudentPolicy, load_model, read_run_config
+from dexvil.sim.env import env_from_config
 
 TINY = TrainConfig(epochs=2, batch_size=64, eval_episodes=2, eval_workers=2, tensorboard=True)
 
@@ -99,7 +100,7 @@ def test_options_reach_the_model(door_dataset, tmp_path):
     assert (config.env.camera, config.env.frames, config.env.touch) == ("fixed", 2, "off")
     assert (config.model.fusion, config.model.use_touch, config.model.loss) == ("early", False, "mse")
     student = StudentPolicy.load(run)
-    env = config.env.make()
+    env = env_from_config(config.env)
     obs, info = env.reset(seed=0)
     assert "touch" not in obs and student.act({**obs, "state": info["state"]}).shape == (28,)
 

@@ -7,7 +7,7 @@ import sys
 import imageio.v2 as imageio
 import pytest
 
-from dexvil.cli import main
+from dexvil.cli.commands import main
 
 
 def test_tasks_table(capsys):
@@ -76,8 +76,8 @@ def test_python_dash_m_and_help():
 
 
 def test_workers_default_to_the_machines_cores(capsys):
-    from dexvil.cli import _parser
-    from dexvil.workers import available_cores
+    from dexvil.cli.commands import _parser
+    from dexvil.execution.workers import available_cores
 
     parser = _parser()
     for argv in (["eval", "run"], ["collect", "--task", "door", "--episodes", "1", "--out", "x"],
@@ -160,14 +160,14 @@ def test_each_algorithm_shows_only_its_own_flags(capsys):
 
 
 def test_a_bug_in_library_code_keeps_its_traceback(monkeypatch):
-    import dexvil.cli
+    import dexvil.cli.commands
 
     def broken():
         raise ValueError("a bug, not bad input")
 
-    monkeypatch.setattr(dexvil.cli, "describe_tasks", broken)  # the library code `dexvil tasks` calls
+    monkeypatch.setattr(dexvil.cli.commands, "describe_tasks", broken)  # the library code `dexvil tasks` calls
     with pytest.raises(ValueError, match="a bug, not bad input"):
-        dexvil.cli.main(["tasks"])
+        dexvil.cli.commands.main(["tasks"])
 
 
 def test_corrupt_run_files_are_one_sentence_naming_the_file(door_dataset, tmp_path, capsys):
@@ -201,13 +201,13 @@ def test_flags_from_a_dataclass_take_paths_lists_positionals_and_required_values
     from pathlib import Path
     from typing import Literal
 
-    from dexvil.cli_args import add_flags, build
+    from dexvil.cli.args import add_flags, build
 
     @dataclass(frozen=True)
     class Options:
         run: Path = field(metadata={"positional": True})
         """a run"""
-        task: str = field(metadata={"choices_from": "dexvil.tasks:task_names"})
+        task: str = field(metadata={"choices_from": "dexvil.core.tasks:task_names"})
         """a task"""
         cameras: tuple[str, ...] = field(default=("vil_camera",), metadata={"flag": "camera", "repeat": True})
         """a camera (repeatable)"""

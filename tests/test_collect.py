@@ -15,12 +15,12 @@ import pytest
 import torch
 from conftest import wait_for_line
 
-from dexvil.cli import main
-from dexvil.collect import CollectConfig, collect
+from dexvil.cli.commands import main
 from dexvil.data.dataset import DemoDataset, frame_stack_indices, sample_order, window_order
 from dexvil.data.hdf5 import ROBOMIMIC_KEYS, DatasetError, open_hdf5, read_env_args
 from dexvil.data.inspect import inspect_dataset
-from dexvil.rerender import rerender
+from dexvil.jobs.collect import CollectConfig, collect
+from dexvil.jobs.render import rerender
 
 SIZE = 32
 

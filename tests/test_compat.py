@@ -6,13 +6,13 @@ from pathlib import Path
 
 import torch
 
-from dexvil.cli import main
-from dexvil.config import ModelConfig, read_run_config
-from dexvil.experiments import read_results
-from dexvil.models import VisuomotorPolicy
-from dexvil.plots import plot_reproduction
-from dexvil.policy import load_model, save_checkpoint
-from dexvil.summary import write_summary
+from dexvil.cli.commands import main
+from dexvil.core.config import ModelConfig, read_run_config
+from dexvil.experiments.plan import read_results
+from dexvil.experiments.plots import plot_reproduction
+from dexvil.experiments.summary import write_summary
+from dexvil.networks.models import VisuomotorPolicy
+from dexvil.networks.policy import load_model, save_checkpoint
 
 DOCS_RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 

@@ -16,10 +16,10 @@ from tensorboard_events import tensorboard_scalars
 from dexvil.algos.bc import TrainConfig, train_bc
 from dexvil.algos.beta import BetaSchedule
 from dexvil.algos.dagger import DaggerConfig, run_dagger
-from dexvil.cli import main
+from dexvil.cli.commands import main
+from dexvil.data.metrics import read_rounds
 from dexvil.experts import load_expert
-from dexvil.metrics import read_rounds
-from dexvil.policy import read_run_config
+from dexvil.networks.policy import read_run_config
 
 TINY = DaggerConfig(task="door", rounds=3, episodes_per_round=2, epochs_per_round=1, size=32, workers=2,
                     eval_episodes=1, schedule=BetaSchedule(decay=0.5))

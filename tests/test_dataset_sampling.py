@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from dexvil.choices import Sampler, TouchMode, names
+from dexvil.core.choices import Sampler, TouchMode, names
 from dexvil.data.dataset import (
     DemoDataset,
     check_sampler,

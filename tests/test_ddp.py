@@ -5,9 +5,9 @@ import json
 import torch
 from ddp_entry import train
 
-from dexvil.cli import main
-from dexvil.distributed import launch
-from dexvil.policy import load_model
+from dexvil.cli.commands import main
+from dexvil.execution.distributed import launch
+from dexvil.networks.policy import load_model
 
 # Float summation order differs between one process of 2 threads and 2 of 1: measured 8e-6 after 9 steps.
 SAME_STEP = 1e-4

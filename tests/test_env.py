@@ -10,8 +10,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import dexvil
+from dexvil.core.tasks import TASKS
 from dexvil.experts import load_expert
-from dexvil.tasks import TASKS
 
 SIZE = 32
 
@@ -223,9 +223,9 @@ def test_no_table_views_see_through_the_table_top():
 def test_gymnasium_ids_make_vectorise_and_pass_the_checker():
     import gymnasium
 
-    from dexvil.registration import env_id
+    from dexvil.core.tasks import gym_id
 
-    assert [env_id(task) for task in TASKS] == ["dexvil/Door-v0", "dexvil/Hammer-v0", "dexvil/Pen-v0",
+    assert [gym_id(task) for task in TASKS] == ["dexvil/Door-v0", "dexvil/Hammer-v0", "dexvil/Pen-v0",
                                                 "dexvil/Relocate-v0"]
     env = gymnasium.make("dexvil/Relocate-v0", camera="fixed", size=32, frames=2, touch="raw", proprio=False,
                          quality="fast")

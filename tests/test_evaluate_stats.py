@@ -1,4 +1,4 @@
-"""dexvil.evaluate, value by value: the intervals, the summary, policy adaptation, videos and a run's report.
+"""dexvil.jobs.evaluate, value by value: the intervals, the summary, policy adaptation, videos, a run's report.
 
 Real envs at 32×32 with short horizons, the real relocate expert (it succeeds on seed 10000 within 72
 steps), and a real (untrained) student checkpoint for `evaluate_run`.
@@ -15,7 +15,9 @@ import numpy as np
 import pytest
 import torch
 
-from dexvil.evaluate import (
+from dexvil.core.tasks import get_task
+from dexvil.experts import load_expert
+from dexvil.jobs.evaluate import (
     _GREEN,
     _GREY,
     _RED,
@@ -31,9 +33,8 @@ from dexvil.evaluate import (
     video_frames,
     wilson_interval,
 )
-from dexvil.experts import load_expert
-from dexvil.rollout import EnvConfig, EpisodeResult, run_episode
-from dexvil.tasks import get_task
+from dexvil.sim.env import env_from_config
+from dexvil.sim.rollout import EnvConfig, EpisodeResult, run_episode
 
 
 def _wilson(successes, trials, z):
@@ -184,7 +185,7 @@ def test_evaluate_policy_defaults_to_one_process_with_a_progress_bar(tmp_path, c
 def _views(config, policy, seed):
     """Per step: the student's frame, the `fixed` view and whether the goal was achieved, from a plain rollout."""
     views, achieved = [], []
-    env = config.make()
+    env = env_from_config(config)
     result = run_episode(env, policy, seed, on_step=lambda obs, action, info: (
         views.append((obs["rgb"][-1], env.render_frame("fixed"))), achieved.append(bool(info["success"]))))
     env.close()
@@ -222,7 +223,7 @@ def test_video_frames_of_failures_episode_after_episode():
 
 
 def _untrained_student():
-    from dexvil.models import ModelConfig, VisuomotorPolicy
+    from dexvil.networks.models import ModelConfig, VisuomotorPolicy
 
     spec = get_task("relocate")
     model_config = ModelConfig(image_size=32, proprio_dim=spec.proprio_dim, touch_dim=len(spec.touch_sensors),
@@ -236,8 +237,8 @@ def _same_weights(a, b) -> bool:
 
 
 def test_evaluate_student_and_its_video_roll_out_the_network_as_a_student_policy(capsys, monkeypatch):
-    import dexvil.evaluate
-    from dexvil.policy import StudentPolicy
+    import dexvil.jobs.evaluate
+    from dexvil.networks.policy import StudentPolicy
 
     calls = []
 
@@ -248,8 +249,8 @@ def test_evaluate_student_and_its_video_roll_out_the_network_as_a_student_policy
             return real(*args, **kwargs)
         return call
 
-    monkeypatch.setattr(dexvil.evaluate, "evaluate_policy", spy(evaluate_policy))
-    monkeypatch.setattr(dexvil.evaluate, "video_frames", spy(video_frames))
+    monkeypatch.setattr(dexvil.jobs.evaluate, "evaluate_policy", spy(evaluate_policy))
+    monkeypatch.setattr(dexvil.jobs.evaluate, "video_frames", spy(video_frames))
     _, model = _untrained_student()
     config = EnvConfig(task="relocate", size=32, horizon=14)
     summary = evaluate_student(model, config, 2, seed=40, workers=1)
@@ -273,8 +274,8 @@ def test_evaluate_student_and_its_video_roll_out_the_network_as_a_student_policy
 
 @pytest.fixture
 def student_run(tmp_path):
-    from dexvil.config import RunConfig, write_run_config
-    from dexvil.policy import save_checkpoint
+    from dexvil.core.config import RunConfig, write_run_config
+    from dexvil.networks.policy import save_checkpoint
 
     model_config, model = _untrained_student()
     run = tmp_path / "run"
@@ -328,7 +329,7 @@ def test_evaluate_video_defaults(tmp_path):
     rest = list(reader)
     assert len(rest) == 6, "3 episodes of two steps"
     first = _unresized(rest[0], (144, 256), 136)[:128:4, 128::4]
-    env = EnvConfig(task="relocate", size=32).make()
+    env = env_from_config(EnvConfig(task="relocate", size=32))
     env.reset(seed=10000)
     fixed, student = env.render_frame("fixed").astype(float), env.render_frame("vil_camera").astype(float)
     env.close()
@@ -351,7 +352,7 @@ def test_record_video_passes_scale_view_and_fps_on(tmp_path):
     assert meta["size"] == (128, 80) and meta["fps"] == 10.0  # 32·2 + 4 = 68 rows, resized to 80 by the MP4
     frames = [_unresized(raw, (80, 128), 68) for raw in reader]
     right = frames[0][:64, 64:].reshape(32, 2, 32, 2, 3).mean((1, 3))  # back to 32×32 (the MP4 is lossy)
-    env = config.make()
+    env = env_from_config(config)
     env.reset(seed=7)
     views = {camera: env.render_frame(camera).astype(float) for camera in ("close", "fixed", "vil_camera")}
     env.close()
@@ -364,7 +365,7 @@ def test_record_video_passes_scale_view_and_fps_on(tmp_path):
 def test_video_frames_defaults():
     frames = video_frames(EnvConfig(task="relocate", size=32, horizon=30), _Onboard(zero_relocate, False), [0])
     assert frames[0].shape == (136, 256, 3)
-    env = EnvConfig(task="relocate", size=32, horizon=30).make()
+    env = env_from_config(EnvConfig(task="relocate", size=32, horizon=30))
     env.reset(seed=0)
     np.testing.assert_array_equal(frames[0][:128:4, 128::4], env.render_frame("fixed"))
     env.close()

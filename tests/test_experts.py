@@ -8,7 +8,7 @@ import shutil
 import numpy as np
 import pytest
 
-from dexvil.evaluate import summarize
+from dexvil.core.tasks import TASKS
 from dexvil.experts import (
     MANIFEST,
     ChecksumError,
@@ -21,8 +21,8 @@ from dexvil.experts import (
     pickle_reader,
     read_mjrl_policy,
 )
-from dexvil.rollout import EnvConfig, run_episodes
-from dexvil.tasks import TASKS
+from dexvil.jobs.evaluate import summarize
+from dexvil.sim.rollout import EnvConfig, run_episodes
 
 
 @pytest.mark.parametrize("entry", MANIFEST, ids=lambda e: e.relpath)

@@ -8,12 +8,12 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from dexvil.cli import main
+from dexvil.cli.commands import main
+from dexvil.core.tasks import TASKS
 from dexvil.data.hdf5 import DemoWriter, image_key, open_hdf5, read_env_args, split_demos
-from dexvil.env import VisualHandEnv
 from dexvil.export import lerobot
 from dexvil.export.lerobot import ExportError, export_lerobot, image_feature
-from dexvil.tasks import TASKS
+from dexvil.sim.env import VisualHandEnv
 
 CAMERAS = ("vil_camera", "fixed")
 MEAN_LEVELS, MAX_LEVELS = 0.5, 2

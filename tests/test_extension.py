@@ -1,5 +1,5 @@
 """Extending dexvil from outside the package: a toy algorithm with its own model type, a toy encoder, a toy
-policy class and a toy task.
+policy class, a toy task and a toy export format.
 
 Each plugs in with one registration line, then trains, saves, loads and evaluates through dexvil's own
 paths (the CLI's generated `train` subcommand, config.json, the checkpoint loader, parallel evaluation).
@@ -19,14 +19,15 @@ import torch
 from torch import nn
 
 from dexvil.algos import TrainResult, algorithm_options, register_algorithm
-from dexvil.cli import main
-from dexvil.config import ObservationConfig, register_model, write_run_config
+from dexvil.cli.commands import main
+from dexvil.core.config import ObservationConfig, register_model, write_run_config
+from dexvil.core.encoders import register_encoder
+from dexvil.core.tasks import TASKS
 from dexvil.data.hdf5 import completed_demos, open_hdf5
-from dexvil.encoders import register_encoder
-from dexvil.models import FrameStudent
-from dexvil.policy import load_model, save_checkpoint
-from dexvil.registration import register_task
-from dexvil.tasks import TASKS
+from dexvil.export import register_exporter
+from dexvil.networks.models import FrameStudent
+from dexvil.networks.policy import load_model, save_checkpoint
+from dexvil.sim.registration import register_task
 
 
 # ------------------------------------------------------------- a toy algorithm and model type
@@ -223,6 +224,40 @@ def test_a_task_registered_outside_the_package_collects_trains_evaluates_and_exp
     assert main(["dataset", "export", str(data), "--format", "lerobot", "--out", str(export)]) == 0
     tasks = pq.read_table(export / "meta" / "tasks.parquet").to_pylist()
     assert tasks == [{"task": "Open the door within 60 steps.", "task_index": 0}]
+
+
+# ------------------------------------------------------------- a toy export format
+@dataclass(frozen=True)
+class ActionsExport:
+    path: Path
+    episodes: int
+
+    def describe(self) -> str:
+        return f"{self.path}: the actions of {self.episodes} episodes"
+
+
+def export_actions(dataset: Path, out: Path, cameras: tuple[str, ...] | None, progress: bool) -> ActionsExport:
+    """Every finished episode's actions, one array per episode, in an .npz file."""
+    with open_hdf5(dataset) as file:
+        demos = completed_demos(file)
+        np.savez(out, **{demo: file[f"data/{demo}/actions"][()] for demo in demos})
+    return ActionsExport(out, len(demos))
+
+
+register_exporter("actions-npz", export_actions, summary="each episode's actions in an .npz file")
+
+
+def test_an_export_format_registered_outside_the_package_is_a_format_of_the_command(door_dataset, tmp_path, capsys):
+    out = tmp_path / "actions.npz"
+    assert main(["dataset", "export", str(door_dataset), "--format", "actions-npz", "--out", str(out)]) == 0
+    assert capsys.readouterr().out.strip() == f"{out}: the actions of 3 episodes"
+    with open_hdf5(door_dataset) as file, np.load(out) as written:
+        assert sorted(written) == sorted(completed_demos(file))
+        assert all(np.array_equal(written[demo], file[f"data/{demo}/actions"][()]) for demo in written)
+    with pytest.raises(SystemExit):
+        main(["dataset", "export", str(door_dataset), "--format", "nope", "--out", str(tmp_path / "x")])
+    error = capsys.readouterr().err
+    assert "argument --format: invalid choice: 'nope'" in error and "actions-npz" in error
 
 
 def test_a_task_name_is_registered_once():

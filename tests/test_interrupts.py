@@ -1,4 +1,4 @@
-"""A Ctrl-C that lands in a finalizer is not lost (dexvil.interrupts)."""
+"""A Ctrl-C that lands in a finalizer is not lost (dexvil.core.interrupts)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from dexvil.interrupts import interrupts_kept
+from dexvil.core.interrupts import interrupts_kept
 
 
 class InterruptedFinalizer:

@@ -1,9 +1,9 @@
-"""dexvil.intervals: one method per kind of cell, and paired differences on shared episodes."""
+"""dexvil.core.intervals: one method per kind of cell, and paired differences on shared episodes."""
 
 import numpy as np
 import pytest
 
-from dexvil.intervals import (
+from dexvil.core.intervals import (
     cell_interval,
     cell_method,
     episode_matrix,

@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from dexvil.errors import CorruptFileError
-from dexvil.jsonio import read_json, write_json
+from dexvil.core.errors import CorruptFileError
+from dexvil.core.jsonio import read_json, write_json
 
 
 def test_write_json_replaces_the_file_through_a_rename_and_ignores_a_stale_partial_one(tmp_path):

@@ -8,7 +8,7 @@ import pytest
 from dexvil.algos import compose
 from dexvil.algos.configs import VisualRLConfig
 from dexvil.algos.lifecycle import Lifecycle, open_run
-from dexvil.config import CheckpointError, PolicyOptions, TrainConfig, read_run_config
+from dexvil.core.config import CheckpointError, PolicyOptions, TrainConfig, read_run_config
 
 
 def _run(touch=True):

@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from dexvil.models import ModelConfig, SpatialSoftmax, VisuomotorPolicy
+from dexvil.networks.models import ModelConfig, SpatialSoftmax, VisuomotorPolicy
 
 
 def _inputs(batch, frames, size, seed=0):

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 import torch
 
-from dexvil.cli import main
-from dexvil.config import MODELS
+from dexvil.cli.commands import main
+from dexvil.core.config import MODELS
+from dexvil.core.errors import ConfigError
 from dexvil.data.dataset import DemoDataset
-from dexvil.errors import ConfigError
 from dexvil.networks.diffusion import ddim_step, ddim_timesteps, squared_cosine_betas
-from dexvil.policy import StudentPolicy, load_model
+from dexvil.networks.policy import StudentPolicy, load_model
 
 SMALL = {"diffusion": {"horizon": 4, "action_steps": 2, "down_dims": (16, 32)},
          "act": {"horizon": 4, "dim_model": 32, "n_heads": 4, "dim_feedforward": 64, "encoder_layers": 1}}

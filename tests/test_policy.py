@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 import torch
 
-from dexvil.env import make_env
-from dexvil.models import ModelConfig, VisuomotorPolicy
-from dexvil.policy import StudentPolicy
-from dexvil.rollout import run_episode
-from dexvil.tasks import get_task
+from dexvil.core.tasks import get_task
+from dexvil.networks.models import ModelConfig, VisuomotorPolicy
+from dexvil.networks.policy import StudentPolicy
+from dexvil.sim.env import make_env
+from dexvil.sim.rollout import run_episode
 
 
 def _student_model(task: str, seed: int = 0, **options) -> VisuomotorPolicy:

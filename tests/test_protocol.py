@@ -1,5 +1,5 @@
-"""dexvil.protocol: three disjoint seed ranges, refused where a choice would read a test seed, and every committed
-result checked against them (no file but a final evaluation names a test seed; a final evaluation names only
+"""dexvil.core.protocol: three disjoint seed ranges, refused where a choice would read a test seed, and every
+committed result checked against them (no file but a final evaluation names a test seed; a final evaluation names only
 test seeds)."""
 
 import json
@@ -9,10 +9,18 @@ import pytest
 
 from dexvil.algos import check_seeds, compose
 from dexvil.algos.configs import DaggerConfig
-from dexvil.collect import CollectConfig, collect
-from dexvil.config import PolicyOptions, TrainConfig
-from dexvil.errors import ConfigError
-from dexvil.protocol import SPLITS, TEST, TEST_EPISODES, TRAIN, VALIDATION, VALIDATION_FINAL_SEED, split_of
+from dexvil.core.config import PolicyOptions, TrainConfig
+from dexvil.core.errors import ConfigError
+from dexvil.core.protocol import (
+    SPLITS,
+    TEST,
+    TEST_EPISODES,
+    TRAIN,
+    VALIDATION,
+    VALIDATION_FINAL_SEED,
+    split_of,
+)
+from dexvil.jobs.collect import CollectConfig, collect
 
 ROOT = Path(__file__).resolve().parents[1]
 FINAL_EVALUATIONS = ("test_episodes.json",)

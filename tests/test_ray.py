@@ -2,19 +2,22 @@
 
 import os
 import threading
+from functools import partial
 from pathlib import Path
 
 import pytest
 
+from dexvil.sim.env import env_from_config
+
 ray = pytest.importorskip("ray")
 
-from dexvil.errors import WorkerError
-from dexvil.executors import Resources
+from dexvil.core.errors import WorkerError
+from dexvil.execution.executors import Resources
+from dexvil.execution.workers import get_executor, run_jobs
 from dexvil.experts import load_expert
-from dexvil.rollout import EnvConfig, run_episodes
-from dexvil.workers import get_executor, run_jobs
+from dexvil.sim.rollout import EnvConfig, run_episodes
 
-ENV = EnvConfig(task="door", camera=None).make
+ENV = partial(env_from_config, EnvConfig(task="door", camera=None))
 
 
 def die_once_on_3(env, marker_dir, key):
@@ -87,9 +90,9 @@ def test_actors_left_without_work_free_their_resources_for_the_waiting_ones():
 
 
 def test_a_sweep_runs_as_ray_tasks_retries_failures_and_resumes(tmp_path, capsys):
-    from dexvil.errors import DexvilError
-    from dexvil.experiments import plan
-    from dexvil.reproduce import reproduce
+    from dexvil.core.errors import DexvilError
+    from dexvil.experiments.plan import plan
+    from dexvil.experiments.reproduce import reproduce
 
     touch, no_touch = plan("fig5", ("pen",), 1)
     blocked = touch.run_folder(tmp_path)

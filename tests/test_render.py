@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import dexvil
-from dexvil import render
-from dexvil.render import create_renderer, without_shadows
-from dexvil.tasks import TASKS
+from dexvil.core.tasks import TASKS
+from dexvil.sim import renderer as render
+from dexvil.sim.renderer import create_renderer, without_shadows
 
 
 def mujoco_frames(env: dexvil.VisualHandEnv, cameras: list[str], quality: str) -> list[np.ndarray]:

@@ -5,9 +5,10 @@ import shutil
 
 import pytest
 
-from dexvil.cli import main
-from dexvil.intervals import wilson_interval
-from dexvil.experiments import (
+from dexvil.cli.commands import main
+from dexvil.core.intervals import wilson_interval
+from dexvil.core.protocol import TEST, VALIDATION_FINAL_SEED
+from dexvil.experiments.plan import (
     BUDGETS,
     PAPER_FIGURES,
     PAPER_TABLE1,
@@ -15,8 +16,7 @@ from dexvil.experiments import (
     plan,
     read_results,
 )
-from dexvil.plots import plot_reproduction
-from dexvil.protocol import TEST, VALIDATION_FINAL_SEED
+from dexvil.experiments.plots import plot_reproduction
 
 pytest.importorskip("stable_baselines3")
 
@@ -224,8 +224,8 @@ def test_table1_smoke_on_every_view(tmp_path):
 def test_visual_rl_at_equal_wall_time_trains_as_long_as_its_tasks_dagger_run(tmp_path, monkeypatch):
     from dataclasses import replace
 
-    from dexvil.errors import ConfigError
-    from dexvil.reproduce import run_and_save
+    from dexvil.core.errors import ConfigError
+    from dexvil.experiments.reproduce import run_and_save
 
     monkeypatch.setitem(BUDGETS, "smoke", replace(BUDGETS["smoke"], rl_wall_matched=True, test_episodes=0,
                                                   validation_final_episodes=0))

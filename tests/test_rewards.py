@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import dexvil
-import dexvil.env  # registers gymnasium-robotics' envs
+import dexvil.sim.env  # registers gymnasium-robotics' envs
 from dexvil.experts import load_expert
-from dexvil.rewards import ShapedReward, shaped_reward
+from dexvil.sim.rewards import ShapedReward, shaped_reward
 
 PALM_TO = {"door": ("site", "S_handle"), "hammer": ("body", "Object"), "pen": None, "relocate": ("body", "Object")}
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import dexvil
-import dexvil.env  # registers gymnasium-robotics' envs
-from dexvil.rewards import ShapedReward, shaped_reward, door_reward, pen_reward, relocate_reward
+import dexvil.sim.env  # registers gymnasium-robotics' envs
+from dexvil.sim.rewards import ShapedReward, door_reward, pen_reward, relocate_reward, shaped_reward
 
 PALM_TO = {"door": ("site", "S_handle"), "hammer": ("body", "Object"), "relocate": ("body", "Object")}
 

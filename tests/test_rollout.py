@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from dexvil.experts import load_expert
-from dexvil.rollout import EnvConfig, run_episodes
+from dexvil.sim.rollout import EnvConfig, run_episodes
 
 
 def test_workers_do_not_change_results():
@@ -43,7 +43,7 @@ class CountingPolicy:
 
 
 def test_evaluate_any_policy_in_parallel_with_video(tmp_path):
-    from dexvil.evaluate import evaluate
+    from dexvil.jobs.evaluate import evaluate
 
     summary, results = evaluate(zero_action, "door", episodes=3, seed=7, workers=2, size=32, progress=False,
                                 video=tmp_path / "door.mp4", video_episodes=1)
@@ -60,14 +60,14 @@ def test_evaluate_any_policy_in_parallel_with_video(tmp_path):
 
 
 def test_wilson_interval_against_hand_computed_values():
-    from dexvil.evaluate import summarize, wilson_interval
+    from dexvil.jobs.evaluate import summarize, wilson_interval
 
     # 27/50: centre (0.54 + z²/100) / (1 + z²/50) = 0.5372, half-width 1.96·√(0.54·0.46/50 + z²/10⁴) / 1.0768 = 0.1332
     assert wilson_interval(27, 50) == pytest.approx((0.4040, 0.6703), abs=2e-4)
     assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=2e-4)
     assert wilson_interval(10, 10) == pytest.approx((0.7225, 1.0), abs=2e-4)
     assert wilson_interval(0, 0) == (0.0, 1.0)
-    from dexvil.rollout import EpisodeResult
+    from dexvil.sim.rollout import EpisodeResult
 
     results = [EpisodeResult(seed=i, success=i < 27, goal_achieved_steps=30, episode_return=1.0, length=200,
                              seconds=0.5) for i in range(50)]

@@ -1,11 +1,11 @@
-"""dexvil.shifts: a shift is a function of (factor, level, episode seed) that changes the picture, never the
-physics; factors combine, each as it is alone; bad names get a clear error."""
+"""dexvil.core.shifts: a shift is a function of (factor, level, episode seed) that changes the picture, never
+the physics; factors combine, each as it is alone; bad names get a clear error."""
 
 import numpy as np
 import pytest
 
-from dexvil.env import make_env
-from dexvil.shifts import FACTORS, MAGNITUDES, parse_factors
+from dexvil.core.shifts import FACTORS, MAGNITUDES, parse_factors
+from dexvil.sim.env import make_env
 
 SIZE = 32
 
@@ -79,7 +79,7 @@ def test_every_factor_has_both_levels_and_names_are_checked():
 def test_eval_under_a_shift_from_the_cli(door_dataset, tmp_path, capsys):
     import json
 
-    from dexvil.cli import main
+    from dexvil.cli.commands import main
 
     run = tmp_path / "bc"
     assert main(["train", "bc", "--dataset", str(door_dataset), "--out", str(run), "--epochs", "1",
@@ -96,7 +96,7 @@ def test_eval_under_a_shift_from_the_cli(door_dataset, tmp_path, capsys):
 def test_domain_randomised_collection_and_dagger_rollouts_change_the_frames_not_the_labels(tmp_path):
     import h5py
 
-    from dexvil.cli import main
+    from dexvil.cli.commands import main
 
     def demo(path, *extra):
         with h5py.File(path) as file:

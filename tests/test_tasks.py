@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import dexvil
-from dexvil.tasks import TASKS, TOUCH_SENSOR_PREFIX, get_task
+from dexvil.core.tasks import TASKS, TOUCH_SENSOR_PREFIX, get_task
 
 
 @pytest.mark.parametrize("name", list(TASKS))

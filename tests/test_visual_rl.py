@@ -15,8 +15,8 @@ pytest.importorskip("stable_baselines3")
 from tensorboard_events import tensorboard_images, tensorboard_scalars
 
 from dexvil.algos.visual_rl import RLConfig, export_student, train_visual_rl
-from dexvil.cli import main
-from dexvil.policy import StudentPolicy, load_model, read_run_config
+from dexvil.cli.commands import main
+from dexvil.networks.policy import StudentPolicy, load_model, read_run_config
 
 TINY = RLConfig(timesteps=64, envs=1, n_steps=32, batch_size=32, n_epochs=1)
 

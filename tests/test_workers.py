@@ -3,15 +3,17 @@
 import os
 import threading
 import time
+from functools import partial
 from pathlib import Path
 
 import pytest
 
-from dexvil.errors import JobsFailed, UnknownExecutor, WorkerError
-from dexvil.rollout import EnvConfig
-from dexvil.workers import LocalExecutor, get_executor, run_jobs
+from dexvil.core.errors import JobsFailed, UnknownExecutor, WorkerError
+from dexvil.execution.workers import LocalExecutor, get_executor, run_jobs
+from dexvil.sim.env import env_from_config
+from dexvil.sim.rollout import EnvConfig
 
-ENV = EnvConfig(task="door", camera=None).make
+ENV = partial(env_from_config, EnvConfig(task="door", camera=None))
 
 
 def square_after_steps(env, marker_dir, key):
@@ -96,7 +98,7 @@ def test_a_job_failing_twice_stops_with_its_key_and_error(tmp_path):
 
 def test_env_that_cannot_be_built_is_a_clear_error():
     with pytest.raises(WorkerError, match="could not build its env: ConfigError: Unknown camera 'nope'"):
-        list(run_jobs(square_after_steps, EnvConfig(task="door", camera="nope").make, None, range(2), workers=2))
+        list(run_jobs(square_after_steps, partial(env_from_config, EnvConfig(task="door", camera="nope")), None, range(2), workers=2))
 
 
 def env_that_hangs():
@@ -157,7 +159,7 @@ def test_a_script_without_a_main_guard_is_named_when_its_workers_die_at_start(tm
     script = tmp_path / "no_guard.py"
     script.write_text(textwrap.dedent("""
         import numpy as np
-        from dexvil.evaluate import evaluate
+        from dexvil.jobs.evaluate import evaluate
 
         def zero(obs):
             return np.zeros(28, np.float32)

@@ -2,6 +2,6 @@
 
 import sys
 
-from dexvil.cli import main
+from dexvil.cli.commands import main
 
 sys.exit(main())

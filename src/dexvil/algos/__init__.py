@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from dexvil.algos.configs import BCConfig, DaggerConfig, RLConfig, VisualRLConfig
-from dexvil.config import (
+from dexvil.core.config import (
     PolicyOptions,
     RunConfig,
     TrainConfig,
@@ -22,7 +22,7 @@ from dexvil.config import (
     from_fields,
     task_env_args,
 )
-from dexvil.registry import Registry, resolve
+from dexvil.core.registry import Registry, resolve
 
 
 @dataclass(frozen=True)
@@ -89,7 +89,7 @@ def compose(name: str, options: Any, student: PolicyOptions, trainer: Any) -> Ru
 
 
 def train_run(run: RunConfig, out: Path, *, resume: bool = False, progress: bool = True) -> TrainResult:
-    """Train (or resume) `run` with its algorithm in `out` (its seeds checked against `dexvil.protocol` first)."""
+    """Train (or resume) `run` with its algorithm in `out`, its seeds checked first (`dexvil.core.protocol`)."""
     check_seeds(run)
     return resolve(ALGORITHMS.get(run.algo).train)(run, Path(out), resume=resume, progress=progress)
 
@@ -97,7 +97,7 @@ def train_run(run: RunConfig, out: Path, *, resume: bool = False, progress: bool
 def check_seeds(run: RunConfig) -> None:
     """Refuse a run whose per-round evaluation leaves the validation range or whose DAgger rollouts leave the
     training range: no choice reads a test seed."""
-    from dexvil.protocol import TRAIN, VALIDATION
+    from dexvil.core.protocol import TRAIN, VALIDATION
 
     options, trainer = algorithm_options(run), trainer_options(run)
     for settings in (options, trainer):

@@ -3,8 +3,8 @@
 Batches are gathered from the in-memory (or device-resident) uint8 dataset by
 index, no DataLoader. By default an epoch visits runs of `window` consecutive
 steps of one episode (`sampler="windows"`), so that a batch's frame stacks
-share frames and late fusion encodes each distinct frame once (~2.7× fewer CNN
-passes with 3-frame stacks); `sampler="iid"` draws samples independently.
+share frames and late fusion encodes each distinct frame once (not once per stack
+it is in); `sampler="iid"` draws samples independently.
 Every epoch ends with a validation loss, a checkpoint and a line of
 metrics.jsonl; every `eval_every` epochs the student is rolled out on held-out
 seeds in parallel workers. `resume=True` continues from the checkpoint.
@@ -27,19 +27,20 @@ from tqdm import tqdm
 
 from dexvil.algos import TrainResult, algorithm_options, compose
 from dexvil.algos.configs import BCConfig
-from dexvil.choices import Augment, LrSchedule, Precision
-from dexvil.choices import check as check_choice
 from dexvil.algos.lifecycle import Lifecycle, open_run
-from dexvil.augment import augment_batch
-from dexvil.config import PolicyOptions, RunConfig, TrainConfig, from_fields, read_run_config
+from dexvil.core.choices import Augment, LrSchedule, Precision
+from dexvil.core.choices import check as check_choice
+from dexvil.core.config import PolicyOptions, RunConfig, TrainConfig, from_fields, read_run_config
+from dexvil.core.errors import ConfigError, DexvilError
 from dexvil.data.dataset import DemoDataset, check_sampler, sample_order
 from dexvil.data.hdf5 import DatasetError, episode_lengths, open_hdf5
-from dexvil.devices import resolve_device
-from dexvil.distributed import join_group
-from dexvil.errors import ConfigError, DexvilError
-from dexvil.memory import keep_freed_memory
-from dexvil.policy import build_model, has_checkpoint, load_model, load_training_state
-from dexvil.workers import available_cores
+from dexvil.execution.devices import resolve_device
+from dexvil.execution.distributed import join_group
+from dexvil.execution.memory import keep_freed_memory
+from dexvil.execution.workers import available_cores
+from dexvil.networks.augment import augment_batch
+from dexvil.networks.policy import build_model, has_checkpoint, load_model, load_training_state
+
 
 class TrainingDiverged(DexvilError):
     """The loss stopped being finite."""

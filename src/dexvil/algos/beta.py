@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from dexvil.errors import ConfigError
+from dexvil.core.errors import ConfigError
 
 SCHEDULES = ("exponential", "linear")
 

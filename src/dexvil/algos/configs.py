@@ -9,9 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from dexvil.algos.beta import BetaSchedule
-from dexvil.config import RunSettings
-from dexvil.shifts import Level
-from dexvil.tasks import FRAME_SIZE
+from dexvil.core.config import RunSettings
+from dexvil.core.shifts import Level
+from dexvil.core.tasks import FRAME_SIZE
 
 VARIANT = "hand_dapg"
 
@@ -59,7 +59,7 @@ class DaggerConfig:
     """a BC run trained on --init-dataset: round 0's student"""
     randomize: str = ""
     """visual shift factors drawn in every rollout (domain randomisation: the expert's labels do not change),
-    comma-separated (dexvil.shifts: lighting, camera_pose, fov, table_color, table_texture, object_color,
+    comma-separated (dexvil.core.shifts: lighting, camera_pose, fov, table_color, table_texture, object_color,
     background, distractors, or all)"""
     randomize_level: Level = "easy"
     """how far the randomised shifts go"""

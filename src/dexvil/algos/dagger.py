@@ -14,6 +14,7 @@ import json
 import shutil
 import time
 from dataclasses import asdict, replace
+from functools import partial
 from pathlib import Path
 
 from tqdm import tqdm
@@ -21,8 +22,9 @@ from tqdm import tqdm
 from dexvil.algos import TrainResult, algorithm_options, read_dataset_env_args, trainer_options
 from dexvil.algos.bc import fit
 from dexvil.algos.configs import DaggerConfig
-from dexvil.collect import CollectConfig
-from dexvil.config import PolicyOptions, RunConfig, TrainConfig, compose_run_config
+from dexvil.core.config import PolicyOptions, RunConfig, TrainConfig, compose_run_config
+from dexvil.core.errors import ConfigError
+from dexvil.core.shifts import parse_factors
 from dexvil.data.hdf5 import (
     DemoWriter,
     completed_demos,
@@ -31,10 +33,7 @@ from dexvil.data.hdf5 import (
     read_env_args,
     rejected_episodes,
 )
-from dexvil.errors import ConfigError
-from dexvil.evaluate import evaluate_student
-from dexvil.experts import load_expert
-from dexvil.metrics import (
+from dexvil.data.metrics import (
     DAGGER_ROUNDS,
     METRICS,
     TENSORBOARD,
@@ -43,7 +42,11 @@ from dexvil.metrics import (
     last_record,
     read_rounds,
 )
-from dexvil.policy import (
+from dexvil.execution.workers import report_above, run_jobs
+from dexvil.experts import load_expert
+from dexvil.jobs.collect import CollectConfig
+from dexvil.jobs.evaluate import evaluate_student
+from dexvil.networks.policy import (
     CHECKPOINT,
     CheckpointError,
     StudentPolicy,
@@ -52,10 +55,9 @@ from dexvil.policy import (
     load_training_state,
     read_run_config,
 )
-from dexvil.recording import RecordSpec, record_episode
-from dexvil.rollout import EnvConfig
-from dexvil.shifts import parse_factors
-from dexvil.workers import report_above, run_jobs
+from dexvil.sim.env import env_from_config
+from dexvil.sim.recording import RecordSpec, record_episode
+from dexvil.sim.rollout import EnvConfig
 
 
 def train(run: RunConfig, out: Path, *, resume: bool = False, progress: bool = True) -> TrainResult:
@@ -197,7 +199,7 @@ def _roll_out(config: DaggerConfig, collection: CollectConfig, expert, round_ind
         todo = [config.seed + i for i in range(first, first + config.episodes_per_round) if i not in done]
         with tqdm(total=config.episodes_per_round, initial=config.episodes_per_round - len(todo),
                   desc=f"round {round_index} rollouts (β {beta:.2f})", unit="ep", disable=not progress) as bar:
-            for seed, episode in run_jobs(record_episode, env.make, spec, todo, workers=config.workers,
+            for seed, episode in run_jobs(record_episode, partial(env_from_config, env), spec, todo, workers=config.workers,
                                           key_name="episode with seed", on_failure=report_above(bar)):
                 writer.write(seed - config.seed, episode)
                 bar.update(1)

@@ -18,10 +18,10 @@ from typing import Any
 import torch
 
 from dexvil.algos import TrainResult
-from dexvil.config import CheckpointError, RunConfig, RunSettings, read_run_config, write_run_config
-from dexvil.evaluate import evaluate_student, student_video
-from dexvil.metrics import METRICS, MetricsLog, clear_metrics, last_record
-from dexvil.policy import save_checkpoint
+from dexvil.core.config import CheckpointError, RunConfig, RunSettings, read_run_config, write_run_config
+from dexvil.data.metrics import METRICS, MetricsLog, clear_metrics, last_record
+from dexvil.jobs.evaluate import evaluate_student, student_video
+from dexvil.networks.policy import save_checkpoint
 
 
 def open_run(out: Path, run: RunConfig, resume: bool, *, keep_student: bool = True) -> RunConfig:

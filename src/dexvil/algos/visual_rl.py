@@ -29,7 +29,7 @@ from tqdm.auto import tqdm
 from dexvil.algos import TrainResult, algorithm_options, trainer_options
 from dexvil.algos.configs import RLConfig, VisualRLConfig
 from dexvil.algos.lifecycle import Lifecycle, open_run
-from dexvil.config import (
+from dexvil.core.config import (
     EnvConfig,
     ModelConfig,
     PolicyOptions,
@@ -37,13 +37,13 @@ from dexvil.config import (
     compose_run_config,
     task_env_args,
 )
-from dexvil.devices import resolve_device
-from dexvil.errors import DexvilError
-from dexvil.memory import keep_freed_memory
-from dexvil.models import VisuomotorPolicy
-from dexvil.tasks import FRAME_SIZE
-from dexvil.policy import load_training_state
-from dexvil.workers import available_cores
+from dexvil.core.errors import DexvilError
+from dexvil.core.tasks import FRAME_SIZE
+from dexvil.execution.devices import resolve_device
+from dexvil.execution.memory import keep_freed_memory
+from dexvil.execution.workers import available_cores
+from dexvil.networks.models import VisuomotorPolicy
+from dexvil.networks.policy import load_training_state
 
 try:
     from stable_baselines3 import PPO
@@ -172,10 +172,11 @@ class _EpisodeCounter(BaseCallback):
 def _make_env(env: EnvConfig):
     from gymnasium.wrappers import RecordEpisodeStatistics
 
-    from dexvil.rewards import ShapedReward
+    from dexvil.sim.env import env_from_config
+    from dexvil.sim.rewards import ShapedReward
 
     torch.set_num_threads(1)
-    return RecordEpisodeStatistics(ShapedReward(env.make()))
+    return RecordEpisodeStatistics(ShapedReward(env_from_config(env)))
 
 
 def _env_factory(env: EnvConfig):

@@ -16,6 +16,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from dexvil.core.choices import Sampler, TouchMode
+from dexvil.core.choices import check as check_choice
+from dexvil.core.errors import ConfigError
 from dexvil.data.hdf5 import (
     DatasetError,
     compute_stats,
@@ -27,10 +30,6 @@ from dexvil.data.hdf5 import (
     stored_stats,
     write_stats,
 )
-from dexvil.choices import Sampler, TouchMode
-from dexvil.choices import check as check_choice
-from dexvil.errors import ConfigError
-
 
 
 def frame_stack_indices(episode_lengths: list[int], frames: int) -> np.ndarray:

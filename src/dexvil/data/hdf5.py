@@ -30,11 +30,11 @@ from typing import Any
 import h5py
 import numpy as np
 
-from dexvil.choices import Compression
-from dexvil.choices import check as check_choice
+from dexvil.core.choices import Compression
+from dexvil.core.choices import check as check_choice
+from dexvil.core.errors import DatasetError, MissingFileError
+from dexvil.core.tasks import gym_id
 from dexvil.data.episode import Episode
-from dexvil.errors import DexvilError, MissingFileError
-from dexvil.registration import env_id
 
 FORMAT_VERSION = 2
 """1: dexvil's env_args only; 2: robomimic's env_args keys and /data attrs total added."""
@@ -48,10 +48,6 @@ _FILTERS = {"gzip": {"compression": "gzip", "compression_opts": 1}, "lzf": {"com
 STATS_KEYS = {"proprio": "obs/proprio", "action": "actions"}
 _DEMO = re.compile(r"demo_(\d+)$")
 _SPACE_MARGIN = 256 * 2**10  # bytes kept free beyond an episode's raw size, for HDF5's metadata
-
-
-class DatasetError(DexvilError):
-    """A dataset file is unreadable, or does not fit what was asked of it."""
 
 
 def demo_name(index: int) -> str:
@@ -101,7 +97,7 @@ def robomimic_env_args(env_args: dict[str, Any]) -> dict[str, Any]:
     """env_args as written: dexvil's keys plus robomimic's, for the env that recorded the first camera."""
     env_kwargs = {"camera": env_args["cameras"][0], "size": env_args["size"], "frames": 1,
                   "touch": env_args["touch"], "quality": env_args["quality"]}
-    return {**env_args, "env_name": env_id(env_args["task"]), "type": ROBOMIMIC_GYM_TYPE, "env_kwargs": env_kwargs}
+    return {**env_args, "env_name": gym_id(env_args["task"]), "type": ROBOMIMIC_GYM_TYPE, "env_kwargs": env_kwargs}
 
 
 def completed_demos(file: h5py.File) -> list[str]:

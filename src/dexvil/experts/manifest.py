@@ -1,13 +1,11 @@
-"""The published expert files dexvil knows: every registered task's `experts` (`dexvil.tasks`), with its task."""
+"""The published expert files dexvil knows: every registered task's `experts` (`dexvil.core.tasks`)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dexvil.errors import ConfigError
-from dexvil.tasks import TASKS, get_task
-
-DEFAULT_VARIANT = "hand_dapg"
+from dexvil.core.errors import ConfigError
+from dexvil.core.tasks import DEFAULT_VARIANT, TASKS, get_task
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from dexvil.errors import DexvilError
+from dexvil.core.errors import DexvilError
 
 WEIGHT_NAMES = ("W0", "b0", "W1", "b1", "W2", "b2", "log_std")
 NORMALISER_NAMES = ("in_shift", "in_scale", "out_shift", "out_scale")

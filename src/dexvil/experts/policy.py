@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 from safetensors.numpy import load_file, save_file
 
-from dexvil.errors import ConfigError, DexvilError, MissingFileError
+from dexvil.core.errors import ConfigError, DexvilError, MissingFileError
+from dexvil.core.jsonio import read_json, write_json
 from dexvil.experts.pickle_reader import WEIGHT_NAMES
-from dexvil.jsonio import read_json, write_json
 
 _SCALE_EPS = 1e-8  # mjrl's FCNetwork divides by (in_scale + 1e-8)
 

@@ -15,11 +15,17 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 
-from dexvil.errors import ConfigError, DexvilError, MissingFileError
-from dexvil.experts.manifest import DEFAULT_VARIANT, ExpertFile, entries_with_sha256, expert_files, manifest_entry
+from dexvil.core.errors import ConfigError, DexvilError, MissingFileError
+from dexvil.core.tasks import get_task
+from dexvil.experts.manifest import (
+    DEFAULT_VARIANT,
+    ExpertFile,
+    entries_with_sha256,
+    expert_files,
+    manifest_entry,
+)
 from dexvil.experts.pickle_reader import read_mjrl_policy
 from dexvil.experts.policy import ChecksumError, ExpertPolicy, sha256_bytes
-from dexvil.tasks import get_task
 
 EXPERTS_URL_ENV = "DEXVIL_EXPERTS_URL"
 CACHE_ENV = "DEXVIL_CACHE_DIR"

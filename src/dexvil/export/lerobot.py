@@ -34,10 +34,10 @@ import imageio.v2 as imageio
 import numpy as np
 from tqdm import tqdm
 
+from dexvil.core.errors import DexvilError
+from dexvil.core.tasks import TaskSpec, get_task
 from dexvil.data.hdf5 import image_key, open_hdf5, read_env_args, split_demos
-from dexvil.env import make_env
-from dexvil.errors import DexvilError
-from dexvil.tasks import TaskSpec, get_task
+from dexvil.sim.env import make_env
 
 try:
     import pyarrow as pa

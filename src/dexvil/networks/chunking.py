@@ -12,9 +12,9 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from dexvil.encoders import ENCODERS
-from dexvil.models import ACTION_BOX, BoxActions, FrameStudent
+from dexvil.core.encoders import ENCODERS
 from dexvil.networks.configs import ChunkingConfig
+from dexvil.networks.models import ACTION_BOX, BoxActions, FrameStudent
 
 _DROPOUT = 0.1  # ACT's transformer dropout
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from dexvil.config import ObservationConfig
-from dexvil.errors import ConfigError
+from dexvil.core.config import ObservationConfig
+from dexvil.core.errors import ConfigError
 
 
 @dataclass(frozen=True)

@@ -18,8 +18,8 @@ import math
 import torch
 from torch import nn
 
-from dexvil.models import ACTION_BOX, BoxActions, FrameStudent
 from dexvil.networks.configs import DiffusionConfig
+from dexvil.networks.models import ACTION_BOX, BoxActions, FrameStudent
 
 _STEP_EMBEDDING = 128  # Chi et al.'s diffusion-step embedding width
 _GROUPS = 8

@@ -1,0 +1,156 @@
+"""`dexvil reproduce robustness`: the final students of a sweep under every visual shift, Colosseum-style.
+
+Each student (Fig. 4's BC and DAgger and Fig. 5's DAgger without touch, training seed 0 of every task) is scored
+on the first `episodes` test episodes under each factor alone and under all factors at once, at each level; its
+clean score on the same episodes is the first `episodes` of its test evaluation. The table gives success and the
+drop from clean with a paired interval (the same episodes, only the picture changed), and, per factor, whether
+touch holds success up: DAgger with touch minus DAgger without, paired on the same episodes. Scoring a final
+student under shift reads the test episodes, as its clean score does; no choice reads either.
+
+OUT/robustness/<task>/<run>/seed0/<factors>-<level>.json holds each cell's per-episode results (a rerun skips
+the cells that have one); OUT/robustness/robustness.md and robustness.png are drawn from them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from dexvil.core.errors import MissingFileError
+from dexvil.core.intervals import episode_matrix, paired_difference, wilson_interval
+from dexvil.core.jsonio import read_json, write_json
+from dexvil.core.protocol import TEST
+from dexvil.core.shifts import FACTORS, LEVELS
+from dexvil.experiments.plan import read_results
+
+STUDENTS = (("fig4", "bc"), ("fig4", "dagger"), ("fig5", "no-touch"))
+"""The (experiment, run) of the students scored under shift."""
+ALL = "all"
+"""Every factor at once."""
+
+
+def robustness(out: Path, *, episodes: int = 100, factors: Sequence[str] = FACTORS, levels: Sequence[str] = LEVELS,
+               workers: int = 2, progress: bool = True) -> list[Path]:
+    """Score the sweep at `out`'s seed-0 students under each of `factors` and all of them at once, at each of
+    `levels`; returns the table and figure written from the per-episode files."""
+    from dexvil.jobs.evaluate import evaluate_run
+
+    out = Path(out)
+    students = _students(out)
+    conditions = [((factor,), level) for level in levels for factor in factors]
+    conditions += [(tuple(FACTORS), level) for level in levels]
+    bar = tqdm(total=len(students) * len(conditions), desc="robustness", unit="cell", disable=not progress)
+    for result in students:
+        for shift, level in conditions:
+            path = _cell_path(out, result, shift, level)
+            if not path.is_file():
+                report = evaluate_run(out / result["run_folder"], episodes, seed=TEST.first, workers=workers,
+                                      progress=False, shift=shift, shift_level=level)
+                write_json(path, [{"seed": e["seed"], "success": e["success"]} for e in report["per_episode"]],
+                           indent=1)
+            bar.update(1)
+    bar.close()
+    return write_robustness(out, episodes, factors, levels)
+
+
+def _students(out: Path) -> list[dict]:
+    students = [r for r in read_results(out) if (r["experiment"], r["name"]) in STUDENTS and r["seed"] == 0
+                and r.get("per_episode", {}).get("test")]
+    if not students:
+        raise MissingFileError(f"{out} has no final students with test episodes (fig4 bc/dagger, fig5 no-touch, seed "
+                               "0): run `dexvil reproduce fig4` and `fig5` there first.")
+    missing = [r for r in students if not (out / r["run_folder"]).is_dir()]
+    if missing:
+        raise MissingFileError(f"{out / missing[0]['run_folder']} is gone: the student's run folder is needed to "
+                               "score it under shift (rerun that run).")
+    return students
+
+
+def _cell_path(out: Path, result: dict, shift: Sequence[str], level: str) -> Path:
+    name = ALL if tuple(shift) == FACTORS else "+".join(shift)
+    return out / "robustness" / result["task"] / result["name"] / f"seed{result['seed']}" / f"{name}-{level}.json"
+
+
+def write_robustness(out: Path, episodes: int, factors: Sequence[str] = FACTORS,
+                     levels: Sequence[str] = LEVELS) -> list[Path]:
+    """robustness.md and robustness.png from the per-episode files under OUT/robustness."""
+    out = Path(out)
+    rows, drops = [], {}
+    names = [*factors, ALL]
+    for result in _students(out):
+        clean = result["per_episode"]["test"][:episodes]
+        clean_matrix = episode_matrix([clean])
+        for level in levels:
+            for name in names:
+                path = _cell_path(out, result, FACTORS if name == ALL else (name,), level)
+                if not path.is_file():
+                    continue
+                shifted = episode_matrix([read_json(path, "delete it to score that cell again")])
+                drop = paired_difference(clean_matrix, shifted)
+                key = (result["task"], result["name"], name, level)
+                drops[key] = drop
+                low, high = wilson_interval(int(shifted.sum()), shifted.shape[1])
+                rows.append(f"| {result['task']} | {result['name']} | {name} | {level} | {clean_matrix.mean():.2f} | "
+                            f"{shifted.mean():.2f} ({low:.2f}-{high:.2f}) | {drop[0]:+.2f} ({drop[1]:+.2f} to "
+                            f"{drop[2]:+.2f}) |")
+    lines = [f"Success of each final student (training seed 0) on the first {episodes} test episodes from seed "
+             f"{TEST.first}, clean and under each visual shift (`dexvil.core.shifts`), and the drop from clean with its "
+             "paired 95% interval (the same episodes; Wilson for the shifted success).", "",
+             "| task | student | shift | level | clean | shifted | drop |", "|---|---|---|---|---|---|---|", *rows]
+    touch = _touch_rows(out, episodes, names, levels)
+    if touch:
+        lines += ["", "Does touch hold success up under shift? DAgger with touch minus DAgger without, paired on the "
+                  "same episodes:", "", "| task | shift | level | touch − no touch |", "|---|---|---|---|", *touch]
+    table = out / "robustness" / "robustness.md"
+    table.parent.mkdir(parents=True, exist_ok=True)
+    table.write_text("\n".join(lines) + "\n")
+    return [table, _plot(out / "robustness" / "robustness.png", drops, names, levels)]
+
+
+def _touch_rows(out: Path, episodes: int, names: Sequence[str], levels: Sequence[str]) -> list[str]:
+    rows = []
+    by_key = {(r["task"], r["name"]): r for r in _students(out)}
+    for task in sorted({task for task, _ in by_key}):
+        touch, no_touch = by_key.get((task, "dagger")), by_key.get((task, "no-touch"))
+        if not (touch and no_touch):
+            continue
+        for level in levels:
+            for name in names:
+                paths = [_cell_path(out, r, FACTORS if name == ALL else (name,), level) for r in (touch, no_touch)]
+                if all(path.is_file() for path in paths):
+                    a, b = (episode_matrix([read_json(path, "delete it to score that cell again")]) for path in paths)
+                    mean, low, high = paired_difference(a, b)
+                    rows.append(f"| {task} | {name} | {level} | {mean:+.2f} ({low:+.2f} to {high:+.2f}) |")
+    return rows
+
+
+def _plot(path: Path, drops: dict, names: Sequence[str], levels: Sequence[str]) -> Path:
+    """Drop from clean per shift, one panel per level, one bar group per shift, a bar per task and student."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    students = sorted({key[:2] for key in drops})
+    figure, axes = plt.subplots(1, len(levels), figsize=(6.5 * len(levels), 3.6), dpi=110, sharey=True, squeeze=False)
+    width = 0.8 / max(1, len(students))
+    for axis, level in zip(axes[0], levels):
+        for index, student in enumerate(students):
+            values = [drops.get((*student, name, level)) for name in names]
+            x = np.arange(len(names)) + index * width
+            means = [v[0] if v else np.nan for v in values]
+            errors = np.array([[v[0] - v[1], v[2] - v[0]] if v else [0, 0] for v in values]).T
+            axis.bar(x, means, width, yerr=errors, capsize=2, label=" ".join(student))
+        axis.set_xticks(np.arange(len(names)) + 0.4 - width / 2, names, rotation=45, ha="right", fontsize=7)
+        axis.set_title(f"{level} shifts")
+        axis.axhline(0, color="black", linewidth=0.6)
+    axes[0, 0].set_ylabel("drop in success from clean")
+    axes[0, -1].legend(fontsize=6)
+    figure.tight_layout()
+    figure.savefig(path)
+    plt.close(figure)
+    return path
+

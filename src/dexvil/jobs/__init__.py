@@ -1,0 +1,2 @@
+"""The jobs a command runs on environments, experts and students: evaluation, collection, re-rendering a
+dataset, videos."""
