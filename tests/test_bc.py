@@ -93,7 +93,7 @@ def test_nan_loss_stops_with_the_checkpoint_intact(door_dataset, tmp_path):
 
 def test_options_reach_the_model(door_dataset, tmp_path):
     run = tmp_path / "options"
-    options = PolicyOptions(camera="fixed", frames=2, fusion="early", touch=False, policy_options={"loss": "mse"})
+    options = PolicyOptions(camera="fixed", frames=2, fusion="early", use_touch=False, policy_options={"loss": "mse"})
     train_bc(dataset=door_dataset, out=run, options=options,
              config=TrainConfig(epochs=1, batch_size=64, augment="shift"), progress=False)
     config = read_run_config(run)

@@ -63,11 +63,11 @@ def test_every_committed_result_file_loads_and_plots(tmp_path):
         assert root / "summary.md" in plot_reproduction(root)
 
 
-def test_the_readme_summary_is_the_one_the_committed_cpu_long_results_give(tmp_path):
+def test_the_experiments_page_summary_is_the_one_the_committed_cpu_long_results_give(tmp_path):
     summary = write_summary(read_results(DOCS_RESULTS / "cpu-long"), tmp_path / "summary.md").read_text()
     table = [line for line in summary.splitlines() if line.startswith("|")]
-    readme = (DOCS_RESULTS.parents[1] / "README.md").read_text()
-    assert len(table) == 34 and "\n".join(table) in readme, "copy docs/results/cpu-long/summary.md's table"
+    page = (DOCS_RESULTS.parent / "experiments.md").read_text()
+    assert len(table) == 34 and "\n".join(table) in page, "copy docs/results/cpu-long/summary.md's table"
 
 
 def test_config_of_an_old_bc_run_gives_its_settings_and_asks_for_the_dataset_it_did_not_record(door_dataset, tmp_path,

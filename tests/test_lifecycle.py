@@ -12,7 +12,7 @@ from dexvil.core.config import CheckpointError, PolicyOptions, TrainConfig, read
 
 
 def _run(touch=True):
-    return compose("visual-rl", VisualRLConfig(task="door", size=32), PolicyOptions(touch=touch), TrainConfig())
+    return compose("visual-rl", VisualRLConfig(task="door", size=32), PolicyOptions(use_touch=touch), TrainConfig())
 
 
 def test_open_run_refuses_a_taken_folder_and_a_resume_with_nothing_to_resume(tmp_path):

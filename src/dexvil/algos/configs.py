@@ -11,9 +11,7 @@ from dataclasses import dataclass, field
 from dexvil.algos.beta import BetaSchedule
 from dexvil.core.config import RunSettings
 from dexvil.core.shifts import Level
-from dexvil.core.tasks import FRAME_SIZE
-
-VARIANT = "hand_dapg"
+from dexvil.core.tasks import DEFAULT_VARIANT, FRAME_SIZE
 
 
 @dataclass(frozen=True)
@@ -51,7 +49,7 @@ class DaggerConfig:
     """held-out episodes after each round"""
     eval_seed: int = 10000
     """first evaluation seed"""
-    variant: str = VARIANT
+    variant: str = DEFAULT_VARIANT
     """expert variant that labels (hand_dapg, hand_vil, hand_vil_cp)"""
     init_dataset: str | None = None
     """use this dataset as round 0 instead of collecting expert data"""

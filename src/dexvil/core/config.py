@@ -62,9 +62,33 @@ class EnvConfig:
 
 
 @dataclass(frozen=True)
-class PolicyOptions:
-    """What the student sees and how it is built: the observation encoder every policy class shares, and the
-    policy class with its own options."""
+class ObservationOptions:
+    """What the student sees and how its per-frame encoder is built: the part every policy class shares, and the
+    one description of it (`PolicyOptions` gives these as flags, `ObservationConfig` stores them in config.json)."""
+
+    frames: int = 3
+    """frames in the stack"""
+    fusion: Fusion = "late"
+    """late: one shared CNN per frame, features concatenated; early: frames stacked as channels"""
+    use_touch: bool = field(default=True, metadata={"flag": "touch"})
+    """feed the 21 binary touch sensors"""
+    use_proprio: bool = field(default=True, metadata={"flag": "proprio"})
+    """feed proprioception"""
+    encoder: str = "flatten"
+    """image encoder per frame, a registered name (dexvil.core.encoders): flatten (the paper's CNN), spatial-softmax"""
+    encoder_options: Mapping[str, Any] = field(default_factory=dict)
+    """the encoder's own options (its options dataclass's fields; the CLI shows them as flags)"""
+    dropout: float = 0.2
+    """dropout before the feature layer of an encoder whose output takes it (the paper's 0.2; not keypoints)"""
+    batch_norm: bool = True
+    """batch-norm after each convolution (the paper's; without it a training step does not depend on how a batch
+    is split)"""
+
+
+@dataclass(frozen=True)
+class PolicyOptions(ObservationOptions):
+    """How a student is built: the policy class with its own options, the camera it learns from, and what it
+    sees (`ObservationOptions`)."""
 
     policy: str = "visuomotor"
     """policy class, a registered name: visuomotor (the paper's network: one Gaussian action), diffusion (a
@@ -73,22 +97,10 @@ class PolicyOptions:
     """the policy class's own options (its options dataclass's fields; the CLI shows them as flags)"""
     camera: str | None = None
     """camera to learn from (default: the dataset's first; vil_camera for new rollouts)"""
-    frames: int = 3
-    """frames in the stack"""
-    fusion: Fusion = "late"
-    """late: shared CNN per frame; early: frames stacked as channels"""
-    touch: bool = True
-    """feed the 21 binary touch sensors"""
-    proprio: bool = True
-    """feed proprioception"""
-    encoder: str = "flatten"
-    """image encoder per frame, a registered name (dexvil.core.encoders): flatten (the paper's CNN), spatial-softmax"""
-    encoder_options: Mapping[str, Any] = field(default_factory=dict)
-    """the encoder's own options (its options dataclass's fields; the CLI shows them as flags)"""
-    dropout: float = 0.2
-    """dropout before the feature layer of the flatten encoder (the paper's 0.2)"""
-    batch_norm: bool = True
-    """batch-norm after each convolution (the paper's)"""
+
+    def observation(self) -> dict[str, Any]:
+        """The `ObservationOptions` part, as fields."""
+        return {item.name: getattr(self, item.name) for item in fields(ObservationOptions)}
 
 
 @dataclass(frozen=True)
@@ -145,32 +157,19 @@ class TrainConfig(RunSettings):
     10-demonstration protocol)"""
 
 
-@dataclass(frozen=True)
-class ObservationConfig:
-    """What every policy class's network sees and how its observation encoder is built: the shapes of the
-    task, the frame stack, the per-frame encoder and the fused features (stored in config.json)."""
+@dataclass(frozen=True, kw_only=True)
+class ObservationConfig(ObservationOptions):
+    """What every policy class's network sees, stored in config.json: the task's shapes and the encoder's
+    channels and feature width beside the `ObservationOptions`."""
 
     type: ClassVar[str] = ""
     image_size: int
     proprio_dim: int
     touch_dim: int
     action_dim: int
-    frames: int = 3
-    fusion: str = "late"
-    """late: one shared CNN per frame, features concatenated; early: frames stacked as channels."""
-    use_proprio: bool = True
-    use_touch: bool = True
     channels: tuple[int, ...] = (16, 32, 32, 32)
     """3×3 convolutions, each with batch-norm and ReLU, max-pooled after all but the last."""
-    batch_norm: bool = True
-    """The paper's; False: without it (a network whose training step does not depend on how a batch is split)."""
     feature_dim: int = 200
-    dropout: float = 0.2
-    """Before the feature layer of an encoder whose output takes dropout (not keypoint coordinates)."""
-    encoder: str = "flatten"
-    """A registered encoder (dexvil.core.encoders)."""
-    encoder_options: Mapping[str, Any] = field(default_factory=dict)
-    """The encoder's options; missing ones take its defaults."""
 
     def __post_init__(self) -> None:
         check_choice(Fusion, self.fusion, "fusion")
@@ -306,10 +305,9 @@ class RunConfig:
         model, registered = self.model, MODELS.get(self.model.type)
         own = {} if registered.options is None else {item.name: getattr(model, item.name)
                                                      for item in fields(registered.options)}
-        return PolicyOptions(policy=model.type, policy_options=own, camera=self.env.camera, frames=model.frames,
-                             fusion=model.fusion, touch=model.use_touch, proprio=model.use_proprio,
-                             encoder=model.encoder, encoder_options=dict(model.encoder_options),
-                             dropout=model.dropout, batch_norm=model.batch_norm)
+        observation = {item.name: getattr(model, item.name) for item in fields(ObservationOptions)}
+        return PolicyOptions(policy=model.type, policy_options=own, camera=self.env.camera,
+                             **{**observation, "encoder_options": dict(model.encoder_options)})
 
 
 def compose_run_config(algo: str, algo_config: Any, options: PolicyOptions, train: Any, env_args: Mapping[str, Any],
@@ -320,14 +318,12 @@ def compose_run_config(algo: str, algo_config: Any, options: PolicyOptions, trai
     if camera not in env_args["cameras"]:
         raise DatasetError(f"The dataset has no {camera!r} images: it holds {', '.join(env_args['cameras'])}.")
     spec = get_task(env_args["task"])
-    observation = {"image_size": env_args["size"], "proprio_dim": spec.proprio_dim,
-                   "touch_dim": len(spec.touch_sensors), "action_dim": spec.action_dim, "frames": options.frames,
-                   "fusion": options.fusion, "use_proprio": options.proprio, "use_touch": options.touch,
-                   "encoder": options.encoder, "dropout": options.dropout, "batch_norm": options.batch_norm,
+    observation = {**options.observation(), "image_size": env_args["size"], "proprio_dim": spec.proprio_dim,
+                   "touch_dim": len(spec.touch_sensors), "action_dim": spec.action_dim,
                    "encoder_options": {**default_options(options.encoder), **options.encoder_options}}
     model = MODELS.get(options.policy).compose(observation, options.policy_options)
     env = EnvConfig(task=spec.name, camera=camera, size=env_args["size"], frames=options.frames,
-                    touch="binary" if options.touch else "off", proprio=options.proprio,
+                    touch="binary" if options.use_touch else "off", proprio=options.use_proprio,
                     quality=env_args.get("quality", "fast"))
     return RunConfig(model=model, env=env, dataset_env_args=dict(env_args) if from_dataset else {},
                      train=_as_dict(train), algo=algo, algo_config=_as_dict(algo_config))

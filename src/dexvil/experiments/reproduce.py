@@ -222,7 +222,7 @@ def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[
                            workers=budget.workers, seed=1000 * spec.seed, eval_episodes=budget.eval_episodes,
                            variant=budget.expert)
     trainer = TrainConfig(batch_size=budget.batch_size, seed=spec.seed, lr_schedule=budget.lr_schedule)
-    train_run(compose("dagger", options, PolicyOptions(touch=touch), trainer), folder, progress=progress)
+    train_run(compose("dagger", options, PolicyOptions(use_touch=touch), trainer), folder, progress=progress)
     return [{"trajectories": r.trajectories, "wall_seconds": r.wall_seconds, "steps": r.steps,
              "success_rate": r.success_rate, "eval_episodes": budget.eval_episodes, "beta": r.beta}
             for r in read_rounds(folder)]
@@ -262,7 +262,7 @@ def _few_demo(spec: RunSpec, budget: Budget, root: Path, folder: Path, progress:
     trainer = TrainConfig(epochs=settings.epochs, batch_size=settings.batch_size, seed=spec.seed, augment=augment,
                           hold_out=False, eval_every=settings.eval_every, eval_episodes=settings.eval_episodes,
                           eval_workers=budget.workers)
-    run = compose("bc", BCConfig(dataset=str(demos)), PolicyOptions(policy=policy, touch=touch), trainer)
+    run = compose("bc", BCConfig(dataset=str(demos)), PolicyOptions(policy=policy, use_touch=touch), trainer)
     train_run(run, folder, resume=(folder / "config.json").exists(), progress=progress)
     curve, evaluating = [], 0.0
     for line in read_metrics(folder / METRICS):
