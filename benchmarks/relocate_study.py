@@ -71,10 +71,10 @@ def main() -> None:
         start = time.perf_counter()
         schedule = BetaSchedule(beta0=1.0, decay=args.beta_decay)  # round 0 is the adopted BC run
         config = DaggerConfig(task="relocate", rounds=args.rounds + 1, episodes_per_round=args.episodes_per_round,
-                              epochs_per_round=args.epochs_per_round, schedule=schedule, workers=args.workers,
-                              eval_episodes=args.eval_episodes, init_dataset=str(args.dataset),
-                              init_checkpoint=str(args.out / args.dagger_from))
-        history = run_dagger(config=config, out=args.out / name, options=options, train=TrainConfig(augment=augment))
+                              epochs_per_round=args.epochs_per_round, schedule=schedule,
+                              init_dataset=str(args.dataset), init_checkpoint=str(args.out / args.dagger_from))
+        train = TrainConfig(augment=augment, eval_episodes=args.eval_episodes, eval_workers=args.workers)
+        history = run_dagger(config=config, out=args.out / name, options=options, train=train)
         results[name] = {"algo": "dagger", "rounds": [asdict(r) for r in history],
                          "success_rate": history[-1].success_rate, "ci95": history[-1].success_ci95,
                          "wall_seconds": time.perf_counter() - start}

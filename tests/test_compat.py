@@ -6,6 +6,7 @@ from pathlib import Path
 
 import torch
 
+from dexvil.algos import algorithm_options, trainer_options
 from dexvil.cli.commands import main
 from dexvil.core.config import ModelConfig, read_run_config
 from dexvil.experiments.plan import read_results
@@ -85,3 +86,16 @@ def test_config_of_an_old_bc_run_gives_its_settings_and_asks_for_the_dataset_it_
     stored = json.loads((again / "config.json").read_text())
     assert stored["algo"] == {"name": "bc", "dataset": str(door_dataset)}
     assert {key: stored["train"][key] for key in train} == train
+
+
+def test_a_dagger_run_from_before_its_evaluation_was_the_trainers_keeps_its_settings(tmp_path):
+    """DAgger's options once held the rollouts' seed as `seed` and repeated the trainer's workers and evaluation."""
+    run = tmp_path / "dagger"
+    run.mkdir()
+    algo = {"name": "dagger", "task": "door", "rounds": 2, "episodes_per_round": 2, "seed": 1000, "workers": 2,
+            "eval_episodes": 10, "eval_seed": 10000}
+    train = {"epochs": 3, "seed": 1, "eval_episodes": 10, "eval_seed": 10000, "eval_workers": 2}
+    (run / "config.json").write_text(json.dumps({**OLD_CONFIG, "algo": algo, "train": train}))
+    config = read_run_config(run)
+    options = algorithm_options(config)
+    assert (options.episode_seed, options.rounds, trainer_options(config).eval_episodes) == (1000, 2, 10)

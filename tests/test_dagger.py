@@ -21,9 +21,9 @@ from dexvil.data.metrics import read_rounds
 from dexvil.experts import load_expert
 from dexvil.networks.policy import read_run_config
 
-TINY = DaggerConfig(task="door", rounds=3, episodes_per_round=2, epochs_per_round=1, size=32, workers=2,
-                    eval_episodes=1, schedule=BetaSchedule(decay=0.5))
-TRAIN = TrainConfig(batch_size=64, tensorboard=True)
+TINY = DaggerConfig(task="door", rounds=3, episodes_per_round=2, epochs_per_round=1, size=32,
+                    schedule=BetaSchedule(decay=0.5))
+TRAIN = TrainConfig(batch_size=64, tensorboard=True, eval_episodes=1, eval_workers=2)
 
 
 def test_beta_schedules():
@@ -98,20 +98,20 @@ def test_a_resumed_run_refuses_other_data_settings_and_keeps_its_rounds(dagger_r
 
 
 def test_config_continues_a_run_whose_collection_and_training_seeds_differ(tmp_path):
-    # reproduce's runs: collection seed 1000·k, training seed k. `--config` gives each part its own stored seed
-    # (one --seed flag sets both), so the run continues instead of being refused as another run.
+    # reproduce's runs: rollouts from episode seed 1000·k, training seed k, each its own flag; `--config` keeps
+    # both, so the run continues instead of being refused as another run.
     out = tmp_path / "run"
-    run_dagger(config=replace(TINY, rounds=1, seed=1000), out=out, train=replace(TRAIN, seed=1, tensorboard=False),
-               progress=False)
+    run_dagger(config=replace(TINY, rounds=1, episode_seed=1000), out=out,
+               train=replace(TRAIN, seed=1, tensorboard=False), progress=False)
     assert main(["train", "dagger", "--config", str(out), "--rounds", "2", "--out", str(out)]) == 0
     stored = read_run_config(out)
-    assert (stored.algo_config["seed"], stored.train["seed"], stored.algo_config["rounds"]) == (1000, 1, 2)
+    assert (stored.algo_config["episode_seed"], stored.train["seed"], stored.algo_config["rounds"]) == (1000, 1, 2)
     with h5py.File(out / "data.hdf5") as file:
         assert [file[f"data/demo_{i}"].attrs["seed"] for i in range(4)] == [1000, 1001, 1002, 1003]
-    assert main(["train", "dagger", "--config", str(out), "--seed", "5", "--out", str(tmp_path / "other"),
-                 "--rounds", "1"]) == 0
+    assert main(["train", "dagger", "--config", str(out), "--seed", "5", "--episode-seed", "7", "--out",
+                 str(tmp_path / "other"), "--rounds", "1"]) == 0
     other = read_run_config(tmp_path / "other")
-    assert (other.algo_config["seed"], other.train["seed"]) == (5, 5), "a flag given sets every part"
+    assert (other.algo_config["episode_seed"], other.train["seed"]) == (7, 5), "each flag sets its own part"
 
 
 def test_the_cosine_schedule_decays_to_zero_within_each_round(tmp_path):
@@ -146,9 +146,9 @@ def test_init_checkpoint_is_round_zeros_student(door_dataset, tmp_path):
     bc_run = tmp_path / "bc"
     train_bc(dataset=door_dataset, out=bc_run, config=TrainConfig(epochs=1, batch_size=64), progress=False)
     out = tmp_path / "dagger"
-    config = DaggerConfig(task="door", rounds=2, episodes_per_round=1, epochs_per_round=1, workers=1, eval_episodes=1,
+    config = DaggerConfig(task="door", rounds=2, episodes_per_round=1, epochs_per_round=1,
                           init_dataset=str(door_dataset), init_checkpoint=str(bc_run))
-    history = run_dagger(config=config, out=out, train=TRAIN, progress=False)
+    history = run_dagger(config=config, out=out, train=replace(TRAIN, eval_workers=1), progress=False)
     assert [(r.round, r.epochs, r.trajectories) for r in history] == [(0, 1, 3), (1, 2, 4)]
     assert history[0].next_episode == 3 and history[1].next_episode == 4
     assert history[0].success_rate is not None, "round 0 evaluates the adopted student"

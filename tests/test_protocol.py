@@ -40,12 +40,12 @@ def test_the_ranges_are_disjoint_and_ordered():
 
 
 def test_a_choice_cannot_read_test_seeds_and_collection_stays_in_training_seeds(tmp_path):
-    run = compose("dagger", DaggerConfig(task="door", rounds=2, episodes_per_round=2, size=32,
-                                         eval_seed=TEST.first, eval_episodes=5), PolicyOptions(), TrainConfig())
+    run = compose("dagger", DaggerConfig(task="door", rounds=2, episodes_per_round=2, size=32), PolicyOptions(),
+                  TrainConfig(eval_seed=TEST.first, eval_episodes=5))
     with pytest.raises(ConfigError, match=r"^The per-round evaluation would read seeds 2000000-2000004, outside the "
                                           r"validation range 10000-1999999"):
         check_seeds(run)
-    rollouts = compose("dagger", DaggerConfig(task="door", rounds=3, episodes_per_round=5, size=32, seed=9_990),
+    rollouts = compose("dagger", DaggerConfig(task="door", rounds=3, episodes_per_round=5, size=32, episode_seed=9_990),
                        PolicyOptions(), TrainConfig())
     with pytest.raises(ConfigError, match=r"^DAgger's rollouts would read seeds 9990-10004, outside the train range"):
         check_seeds(rollouts)

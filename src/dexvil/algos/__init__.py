@@ -100,11 +100,10 @@ def check_seeds(run: RunConfig) -> None:
     from dexvil.core.protocol import TRAIN, VALIDATION
 
     options, trainer = algorithm_options(run), trainer_options(run)
-    for settings in (options, trainer):
-        if getattr(settings, "eval_episodes", 0):
-            VALIDATION.check(settings.eval_seed, settings.eval_episodes, "The per-round evaluation")
+    if getattr(trainer, "eval_episodes", 0):
+        VALIDATION.check(trainer.eval_seed, trainer.eval_episodes, "The per-round evaluation")
     if isinstance(options, DaggerConfig):
-        TRAIN.check(options.seed, options.rounds * options.episodes_per_round, "DAgger's rollouts")
+        TRAIN.check(options.episode_seed, options.rounds * options.episodes_per_round, "DAgger's rollouts")
 
 
 def algorithm_options(run: RunConfig) -> Any:

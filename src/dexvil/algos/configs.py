@@ -41,14 +41,9 @@ class DaggerConfig:
     """camera frame size of new rollouts"""
     camera: str = "vil_camera"
     """camera the student learns from and rollouts render"""
-    workers: int = field(default=1, metadata={"parse": "workers"})
-    """worker processes for rollouts: a number, or auto for this machine's cores"""
-    seed: int = 0
-    """seed of round 0's first episode (round k continues after the previous rounds)"""
-    eval_episodes: int = 50
-    """held-out episodes after each round"""
-    eval_seed: int = 10000
-    """first evaluation seed"""
+    episode_seed: int = 0
+    """seed of round 0's first episode (round k continues after the previous rounds); the trainer's --seed is the
+    network's"""
     variant: str = DEFAULT_VARIANT
     """expert variant that labels (hand_dapg, hand_vil, hand_vil_cp)"""
     init_dataset: str | None = None

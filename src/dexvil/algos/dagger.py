@@ -67,7 +67,7 @@ def train(run: RunConfig, out: Path, *, resume: bool = False, progress: bool = T
     last = history[-1]
     return TrainResult(run=Path(out), epochs=last.epochs, steps=last.steps, train_loss=last.train_loss,
                        valid_loss=None, success_rate=last.success_rate, success_ci95=last.success_ci95,
-                       eval_episodes=options.eval_episodes, train_seconds=last.wall_seconds,
+                       eval_episodes=trainer_options(run).eval_episodes, train_seconds=last.wall_seconds,
                        rounds=len(history), trajectories=last.trajectories)
 
 
@@ -113,7 +113,7 @@ def run_dagger(
     history = read_rounds(out)
     expert = load_expert(config.task, config.variant)
     collection = CollectConfig(task=config.task, episodes=config.episodes_per_round, out=dataset,
-                               cameras=cameras, size=config.size, seed=config.seed, variant=config.variant)
+                               cameras=cameras, size=config.size, seed=config.episode_seed, variant=config.variant)
     if config.rounds < 1 or config.episodes_per_round < 1 or config.epochs_per_round < 1:
         raise ConfigError("rounds, episodes per round and epochs per round must each be at least 1.")
     parse_factors(config.randomize)  # an unknown shift factor is refused before any rollout
@@ -124,14 +124,12 @@ def run_dagger(
             if round_index > 0 or init_dataset is None:
                 # Round 0 holds episodes 0…N−1 (or the init dataset's); round k ≥ 1 continues after them.
                 first = 0 if round_index == 0 else history[0].next_episode + (round_index - 1) * config.episodes_per_round
-                _roll_out(config, collection, expert, round_index, first, beta, out, options, progress)
+                _roll_out(config, collection, expert, round_index, first, beta, out, options, train.eval_workers, progress)
             if round_index == 0 and init_checkpoint is not None:
-                result = _evaluate_adopted(out, config)
+                result = _evaluate_adopted(out, train)
             else:
                 base = history[0].epochs if history else config.first_epochs or config.epochs_per_round
-                round_train = replace(train, epochs=base + config.epochs_per_round * round_index,
-                                      eval_episodes=config.eval_episodes, eval_seed=config.eval_seed,
-                                      eval_workers=config.workers)
+                round_train = replace(train, epochs=base + config.epochs_per_round * round_index)
                 run = compose_run_config("dagger", config, options, round_train, read_dataset_env_args(dataset))
                 result = fit(run, dataset, out, resume=(out / "config.json").exists(), progress=progress,
                              schedule_from=history[-1].epochs if history else 0)  # a schedule per round
@@ -158,7 +156,8 @@ def run_dagger(
 
 
 RESUMABLE = ("rounds", "eval_episodes", "eval_seed", "workers")
-"""The DAgger options a resumed run may change: they do not change its finished rounds' data or training."""
+"""The flags a resumed DAgger run may change (its rounds; the trainer's evaluation): they do not change its
+finished rounds' data or training."""
 
 
 def _check_resumable(out: Path, config: DaggerConfig) -> None:
@@ -181,7 +180,7 @@ def _check_resumable(out: Path, config: DaggerConfig) -> None:
 
 
 def _roll_out(config: DaggerConfig, collection: CollectConfig, expert, round_index: int, first: int, beta: float,
-              out: Path, options: PolicyOptions, progress: bool) -> None:
+              out: Path, options: PolicyOptions, workers: int, progress: bool) -> None:
     """Episodes first … first + N − 1 of the run's dataset (seed = seed + index), with the round's β-mixture."""
     if round_index == 0 or beta >= 1.0:
         actor = expert
@@ -196,12 +195,12 @@ def _roll_out(config: DaggerConfig, collection: CollectConfig, expert, round_ind
                       source=f"dagger round {round_index}")
     with DemoWriter(out / "data.hdf5", collection.env_args()) as writer:
         done = writer.done_indices()
-        todo = [config.seed + i for i in range(first, first + config.episodes_per_round) if i not in done]
+        todo = [config.episode_seed + i for i in range(first, first + config.episodes_per_round) if i not in done]
         with tqdm(total=config.episodes_per_round, initial=config.episodes_per_round - len(todo),
                   desc=f"round {round_index} rollouts (β {beta:.2f})", unit="ep", disable=not progress) as bar:
-            for seed, episode in run_jobs(record_episode, partial(env_from_config, env), spec, todo, workers=config.workers,
+            for seed, episode in run_jobs(record_episode, partial(env_from_config, env), spec, todo, workers=workers,
                                           key_name="episode with seed", on_failure=report_above(bar)):
-                writer.write(seed - config.seed, episode)
+                writer.write(seed - config.episode_seed, episode)
                 bar.update(1)
 
 
@@ -225,11 +224,11 @@ def _adopt_bc_run(bc_run: Path, init_dataset: Path | None, out: Path) -> None:
         shutil.copyfile(bc_run / name, out / name)
 
 
-def _evaluate_adopted(out: Path, config: DaggerConfig) -> TrainResult:
+def _evaluate_adopted(out: Path, train: TrainConfig) -> TrainResult:
     """Round 0 from an adopted BC run: its student on the held-out seeds."""
     run_config, model = load_model(out)
     _, trainer = load_training_state(out)
-    summary = evaluate_student(model, run_config.env, config.eval_episodes, config.eval_seed, config.workers)
+    summary = evaluate_student(model, run_config.env, train.eval_episodes, train.eval_seed, train.eval_workers)
     return TrainResult(run=out, epochs=trainer["epoch"], steps=trainer["step"],
                        train_loss=last_record(out / METRICS).get("train_loss"),
                        valid_loss=None, success_rate=summary.success_rate, success_ci95=summary.success_ci95,

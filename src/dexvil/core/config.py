@@ -297,6 +297,10 @@ class RunConfig:
         train = dict(values["train"])
         legacy = train.pop("algo", "bc")  # before config.json had an algo part, visual RL named itself in train
         algo = dict(values.get("algo") or {"name": legacy})
+        if algo["name"] == "dagger" and "seed" in algo:  # before DAgger's evaluation and workers were the trainer's
+            algo["episode_seed"] = algo.pop("seed")
+            for key in ("workers", "eval_episodes", "eval_seed"):  # the trainer's part holds the same values
+                algo.pop(key, None)
         return cls(model=model_type.config.from_dict(model), env=from_fields(EnvConfig, values["env"]),
                    dataset_env_args=values["dataset_env_args"], train=train, algo=algo.pop("name"), algo_config=algo)
 

@@ -219,9 +219,9 @@ def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[
     options = DaggerConfig(task=spec.task, rounds=budget.rounds, episodes_per_round=budget.episodes_per_round,
                            epochs_per_round=budget.epochs_per_round,
                            schedule=BetaSchedule(beta0=1.0, decay=decay), size=budget.size, camera=camera,
-                           workers=budget.workers, seed=1000 * spec.seed, eval_episodes=budget.eval_episodes,
-                           variant=budget.expert)
-    trainer = TrainConfig(batch_size=budget.batch_size, seed=spec.seed, lr_schedule=budget.lr_schedule)
+                           episode_seed=1000 * spec.seed, variant=budget.expert)
+    trainer = TrainConfig(batch_size=budget.batch_size, seed=spec.seed, lr_schedule=budget.lr_schedule,
+                          eval_episodes=budget.eval_episodes, eval_workers=budget.workers)
     train_run(compose("dagger", options, PolicyOptions(use_touch=touch), trainer), folder, progress=progress)
     return [{"trajectories": r.trajectories, "wall_seconds": r.wall_seconds, "steps": r.steps,
              "success_rate": r.success_rate, "eval_episodes": budget.eval_episodes, "beta": r.beta}
