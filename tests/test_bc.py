@@ -11,10 +11,24 @@ import torch
 from PIL import Image, ImageSequence
 from tensorboard_events import tensorboard_images, tensorboard_scalars
 
-from dexvil.algos.bc import PolicyOptions, TrainConfig, TrainingDiverged, scheduled_lr, train_bc
+from dexvil.algos.bc import (
+    PolicyOptions,
+    TrainConfig,
+    TrainingDiverged,
+    _weight_average,
+    _WeightAverage,
+    scheduled_lr,
+    train_bc,
+)
 from dexvil.cli.commands import main
 from dexvil.jobs.collect import CollectConfig, collect
-from dexvil.networks.policy import CheckpointError, StudentPolicy, load_model, read_run_config
+from dexvil.networks.policy import (
+    CheckpointError,
+    StudentPolicy,
+    load_model,
+    load_training_state,
+    read_run_config,
+)
 from dexvil.sim.env import env_from_config
 
 TINY = TrainConfig(epochs=2, batch_size=64, eval_episodes=2, eval_workers=2, tensorboard=True)
@@ -53,6 +67,39 @@ def test_resume_continues_the_same_run(trained_run, door_dataset, tmp_path):
     assert read_run_config(run).train["epochs"] == 3, "config.json holds the settings the run ends with"
     assert [json.loads(line)["epoch"] for line in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2, 3]
     assert [step for step, _ in tensorboard_scalars(run, "epoch")] == [640, 1280, 1920], "the resumed run's too"
+
+
+def test_a_weight_average_follows_its_warmed_up_decay_and_a_resume_takes_the_trained_weights_back():
+    torch.manual_seed(0)
+    model = torch.nn.Linear(3, 2)
+    average = _WeightAverage(model, 0.9)
+    start = average.model.weight.clone()
+    with torch.no_grad():
+        model.weight.add_(1.0)
+    average.update(model, step=0)  # warm-up: min(0.9, 1/10) = 0.1 of the old average kept
+    assert torch.allclose(average.model.weight, 0.1 * start + 0.9 * model.weight)
+    kept = average.model.weight.clone()
+    average.update(model, step=1000)  # past the warm-up: the decay itself
+    assert torch.allclose(average.model.weight, 0.9 * kept + 0.1 * model.weight)
+    trained = {name: value + 5.0 for name, value in model.state_dict().items()}
+    checkpointed = {name: value.clone() for name, value in model.state_dict().items()}
+    resumed = _weight_average(model, TrainConfig(ema=0.9), {"trained_weights": trained})
+    assert torch.equal(resumed.model.weight, checkpointed["weight"]), "the checkpoint's weights are the average"
+    assert torch.equal(model.weight, trained["weight"]), "training goes on from the trained weights"
+    assert _weight_average(model, TrainConfig(), {}) is None
+
+
+def test_with_a_weight_average_the_checkpoint_holds_it_and_the_run_resumes(door_dataset, tmp_path):
+    """--ema: the checkpoint holds the average (what the student acts with), its trainer state the trained
+    weights; a resumed run goes on from them."""
+    ema, run = TrainConfig(epochs=1, batch_size=64, ema=0.9), tmp_path / "ema"
+    train_bc(dataset=door_dataset, out=run, config=ema, progress=False)
+    result = train_bc(dataset=door_dataset, out=run, config=replace(ema, epochs=2), resume=True, progress=False)
+    assert (result.epochs, result.steps) == (2, 20)
+    (_, averaged), (_, state) = load_model(run), load_training_state(run)
+    assert all(not torch.equal(weight, state["trained_weights"][name]) for name, weight in averaged.named_parameters())
+    with pytest.raises(ValueError, match=r"--ema 1.0 is not a decay: give one in \[0, 1\)"):
+        train_bc(dataset=door_dataset, out=tmp_path / "bad", config=replace(ema, ema=1.0), progress=False)
 
 
 def test_tensorboard_holds_every_number_of_metrics_jsonl(trained_run):

@@ -13,6 +13,7 @@ seeds in parallel workers. `resume=True` continues from the checkpoint.
 from __future__ import annotations
 
 import contextlib
+import copy
 import math
 import time
 from collections.abc import Callable
@@ -100,6 +101,8 @@ def fit(
                              camera=run_config.env.camera, touch=run_config.env.touch, device=device)
     valid_data = _optional_split(dataset, run_config, device) if config.hold_out else None
     model, optimizer, trainer = _model_and_optimizer(out, run_config, config, train_data, device, resume)
+    average = _weight_average(model, config, trainer)
+    acting = model if average is None else average.model
     objective = _Objective(model)
     objective = DistributedDataParallel(objective) if group.world > 1 else objective
     objective = torch.compile(objective) if config.compile else objective
@@ -110,8 +113,8 @@ def fit(
     with life.running(lambda: epoch):
         while epoch < config.epochs and not life.out_of_time(train_seconds):
             start = clock()
-            losses, lr = _train_epoch(objective, model, optimizer, train_data, config, group, autocast, epoch, step,
-                                      schedule_from, out, life.progress)
+            losses, lr = _train_epoch(objective, model, optimizer, average, train_data, config, group, autocast,
+                                      epoch, step, schedule_from, out, life.progress)
             step += len(losses)
             train_seconds += clock() - start
             epoch += 1
@@ -121,11 +124,13 @@ def fit(
             if not group.is_main:
                 group.barrier()  # rank 0 validates, evaluates and writes the checkpoint
                 continue
-            last["valid_loss"] = _valid_loss(model, valid_data, config, autocast)
+            last["valid_loss"] = _valid_loss(acting, valid_data, config, autocast)
             if life.evaluates(epoch, final=epoch >= config.epochs or life.out_of_time(train_seconds)):
-                last |= life.evaluate(model, last["samples"])
-            life.end_epoch(model, optimizer, {"epoch": epoch, "step": step, "train_seconds": train_seconds,
-                                              "rng": torch.get_rng_state()}, last)
+                last |= life.evaluate(acting, last["samples"])
+            state = {"epoch": epoch, "step": step, "train_seconds": train_seconds, "rng": torch.get_rng_state()}
+            if average is not None:  # the checkpoint's weights are the average; resuming needs the trained ones
+                state["trained_weights"] = {k: v.detach().cpu() for k, v in model.state_dict().items()}
+            life.end_epoch(acting, optimizer, state, last)
             if on_epoch is not None:
                 on_epoch(last)
             if life.progress:
@@ -167,6 +172,33 @@ def _model_and_optimizer(out: Path, run_config: RunConfig, config: TrainConfig, 
     return model, optimizer, trainer
 
 
+class _WeightAverage:
+    """An exponential moving average of a model's weights (its buffers copied), warmed up over the first steps."""
+
+    def __init__(self, model: torch.nn.Module, decay: float) -> None:
+        self.decay = decay
+        self.model = copy.deepcopy(model).requires_grad_(False)
+
+    @torch.no_grad()
+    def update(self, model: torch.nn.Module, step: int) -> None:
+        decay = min(self.decay, (1 + step) / (10 + step))
+        torch._foreach_lerp_(list(self.model.parameters()), list(model.parameters()), 1.0 - decay)
+        for averaged, trained in zip(self.model.buffers(), model.buffers(), strict=True):
+            averaged.copy_(trained)
+
+
+def _weight_average(model: torch.nn.Module, config: TrainConfig, trainer: dict) -> _WeightAverage | None:
+    """With `config.ema`, the average of `model`'s weights: a resumed run's checkpoint holds the average and its
+    trainer state the trained weights, which `model` takes back."""
+    if not config.ema:
+        return None
+    average = _WeightAverage(model, config.ema)
+    trained = trainer.pop("trained_weights", None)
+    if trained is not None:
+        model.load_state_dict(trained)
+    return average
+
+
 class _Objective(torch.nn.Module):
     """The policy's training loss as a module's forward, so that DDP and torch.compile wrap it whole."""
 
@@ -178,8 +210,9 @@ class _Objective(torch.nn.Module):
         return self.policy.training_loss(batch)
 
 
-def _train_epoch(objective, model, optimizer, train_data: DemoDataset, config: TrainConfig, group, autocast,
-                 epoch: int, step: int, schedule_from: int, out: Path, show: bool) -> tuple[list[float], float]:
+def _train_epoch(objective, model, optimizer, average: _WeightAverage | None, train_data: DemoDataset,
+                 config: TrainConfig, group, autocast, epoch: int, step: int, schedule_from: int, out: Path,
+                 show: bool) -> tuple[list[float], float]:
     """One epoch's gradient steps; returns each step's loss and the last learning rate."""
     model.train()
     # Seeded per epoch, so a resumed run takes the batches an uninterrupted one would (the same on every rank).
@@ -207,6 +240,8 @@ def _train_epoch(objective, model, optimizer, train_data: DemoDataset, config: T
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
+        if average is not None:
+            average.update(model, step + index)
         losses.append(loss.item())
         bar.set_postfix(loss=f"{losses[-1]:.3f}")
     bar.close()
@@ -266,3 +301,5 @@ def _check(config: TrainConfig) -> None:
     check_choice(Precision, config.precision, "precision")
     if config.epochs < 1 or config.batch_size < 1 or not config.lr > 0:
         raise ConfigError("epochs and batch size must be at least 1, and the learning rate positive.")
+    if not 0.0 <= config.ema < 1.0:
+        raise ConfigError(f"--ema {config.ema} is not a decay: give one in [0, 1) (0: no weight average).")

@@ -152,6 +152,10 @@ class TrainConfig(RunSettings):
     """steps per run of the windows sampler, at most the shortest episode"""
     compile: bool = False
     """torch.compile the network"""
+    ema: float = 0.0
+    """decay of an exponential moving average of the weights, warmed up as min(ema, (1 + step) / (10 + step)); the
+    average is what is validated, evaluated, checkpointed and acted with (diffusion policies are trained with one,
+    e.g. 0.999); 0: off"""
     hold_out: bool = True
     """hold out every 10th episode (i % 10 == 9) for a validation loss; --no-hold-out trains on them all (the
     10-demonstration protocol)"""
