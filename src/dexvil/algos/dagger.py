@@ -62,12 +62,12 @@ from dexvil.sim.rollout import EnvConfig
 
 def train(run: RunConfig, out: Path, *, resume: bool = False, progress: bool = True) -> TrainResult:
     """The registered `dagger` algorithm (always resumes what `out` holds)."""
-    options = algorithm_options(run)
-    history = run_dagger(config=options, out=out, options=run.options(), train=trainer_options(run), progress=progress)
+    options, trainer = algorithm_options(run), trainer_options(run)
+    history = run_dagger(config=options, out=out, options=run.options(), train=trainer, progress=progress)
     last = history[-1]
     return TrainResult(run=Path(out), epochs=last.epochs, steps=last.steps, train_loss=last.train_loss,
                        valid_loss=None, success_rate=last.success_rate, success_ci95=last.success_ci95,
-                       eval_episodes=trainer_options(run).eval_episodes, train_seconds=last.wall_seconds,
+                       eval_episodes=trainer.eval_episodes, train_seconds=last.wall_seconds,
                        rounds=len(history), trajectories=last.trajectories)
 
 

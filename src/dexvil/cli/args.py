@@ -7,7 +7,7 @@ contributes its own fields. Metadata may rename the flag ("flag"), map choices t
 a repeatable flag ("repeat": True) or one of several values ("nargs": "+"), make a field positional
 ("positional": True), name its value in the help ("metavar"), or name a parser ("parse": "workers" takes a
 number or auto, auto by default on the command line). A field named by
-several parts (`--seed` of a DAgger config and of its trainer) is one flag that sets all of them.
+several parts (`--camera` of a DAgger config and of its student's options) is one flag that sets all of them.
 """
 
 from __future__ import annotations
@@ -188,8 +188,8 @@ def build(cls: type, namespace: argparse.Namespace, *, overrides: Mapping[str, A
 
 @dataclass(frozen=True)
 class PartValues:
-    """The `--config` default of a flag that several parts share (`--seed`) where the stored run gave them
-    different values (reproduce's DAgger runs: collection seed 1000·k, training seed k): each part's own.
+    """The `--config` default of a flag that several parts share where the stored run gave them different
+    values: each part's own.
     A flag given on the command line replaces it, and so sets every part."""
 
     values: Mapping[type, Any]

@@ -8,13 +8,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from dexvil.core.choices import Compression, Quality
+from dexvil.core.config import TASK_CHOICES, VARIANT_CHOICES, WORKERS
 from dexvil.core.shifts import LEVELS, Level
 from dexvil.core.tasks import DEFAULT_VARIANT, FRAME_SIZE
 from dexvil.experiments.plan import TABLE1_CAMERAS
-
-_TASKS = "dexvil.core.tasks:task_names"
-_VARIANTS = "dexvil.experts.manifest:expert_variants"
-_WORKERS = {"parse": "workers"}
 
 
 @dataclass(frozen=True)
@@ -31,7 +28,7 @@ class RenderOptions:
     """image size in pixels (the paper's 128)"""
     quality: Quality = "fast"
     """fast: no shadows, reflections or multisampling (much faster in software GL); paper: MuJoCo's defaults"""
-    workers: int = field(default=1, metadata=_WORKERS)
+    workers: int = field(default=1, metadata=WORKERS)
     """parallel worker processes, one env each: a number, or auto for this machine's cores"""
     compression: Compression = "gzip"
     """frame compression in the HDF5 file"""
@@ -45,7 +42,7 @@ class EvalOptions:
     """run folder from `dexvil train`"""
     episodes: int = 100
     """held-out episodes"""
-    workers: int = field(default=1, metadata=_WORKERS)
+    workers: int = field(default=1, metadata=WORKERS)
     """parallel worker processes: a number, or auto for this machine's cores"""
     seed: int = 10000
     """first seed (the validation range starts at 10000; dexvil.core.protocol)"""
@@ -64,9 +61,9 @@ class EvalOptions:
 class ExpertEvalOptions:
     """A compact-state expert's success rate (no rendering)."""
 
-    task: str = field(metadata={"choices_from": _TASKS})
+    task: str = field(metadata={"choices_from": TASK_CHOICES})
     """task to evaluate on"""
-    variant: str = field(default=DEFAULT_VARIANT, metadata={"choices_from": _VARIANTS})
+    variant: str = field(default=DEFAULT_VARIANT, metadata={"choices_from": VARIANT_CHOICES})
     """expert variant: hand_dapg (DAPG's policies), hand_vil (the same weights from hand_vil), hand_vil_cp
     (hand_vil's other checkpoints)"""
     source: str | None = None
@@ -74,7 +71,7 @@ class ExpertEvalOptions:
     public URLs)"""
     episodes: int = 50
     """number of episodes"""
-    workers: int = field(default=1, metadata=_WORKERS)
+    workers: int = field(default=1, metadata=WORKERS)
     """parallel worker processes: a number, or auto for this machine's cores"""
     seed: int = 0
     """seed of the first episode; episode i uses seed+i"""
@@ -86,9 +83,9 @@ class ExpertEvalOptions:
 class ExpertFetchOptions:
     """Download, verify (sha256) and convert experts to safetensors."""
 
-    tasks: tuple[str, ...] = field(default=(), metadata={"flag": "task", "repeat": True, "choices_from": _TASKS})
+    tasks: tuple[str, ...] = field(default=(), metadata={"flag": "task", "repeat": True, "choices_from": TASK_CHOICES})
     """task to fetch (repeatable; default: all)"""
-    variant: str = field(default=DEFAULT_VARIANT, metadata={"choices_from": _VARIANTS})
+    variant: str = field(default=DEFAULT_VARIANT, metadata={"choices_from": VARIANT_CHOICES})
     """expert variant: hand_dapg (DAPG's policies), hand_vil (the same weights from hand_vil), hand_vil_cp
     (hand_vil's other checkpoints)"""
     source: str | None = None
@@ -104,7 +101,7 @@ class ExpertImportOptions:
 
     file: Path = field(metadata={"positional": True})
     """the .pickle file"""
-    task: str = field(metadata={"choices_from": _TASKS})
+    task: str = field(metadata={"choices_from": TASK_CHOICES})
     """the task the policy solves"""
     variant: str | None = None
     """name to store it under (default: its manifest variant, or 'custom' with --trust)"""
@@ -159,7 +156,7 @@ class ReproduceOptions:
     shift (run those first)"""
     out: Path
     """results folder; a rerun skips finished runs"""
-    tasks: tuple[str, ...] = field(default=("door", "pen"), metadata={"nargs": "+", "choices_from": _TASKS,
+    tasks: tuple[str, ...] = field(default=("door", "pen"), metadata={"nargs": "+", "choices_from": TASK_CHOICES,
                                                                        "metavar": "TASK"})
     """tasks of fig4, fig5 and few-demo: door, hammer, pen, relocate (table1 is pen)"""
     seeds: int = 3
@@ -176,7 +173,7 @@ class ReproduceOptions:
     """robustness: the shift factors, comma-separated, or all"""
     levels: tuple[Level, ...] = field(default=LEVELS, metadata={"nargs": "+"})
     """robustness: the shift levels"""
-    workers: int = field(default=1, metadata=_WORKERS)
+    workers: int = field(default=1, metadata=WORKERS)
     """robustness: parallel evaluation workers: a number, or auto for this machine's cores"""
     gpus_per_run: float = 0.0
     """with --executor ray: GPUs each run declares (e.g. 0.25 packs 4 runs per GPU)"""

@@ -100,7 +100,12 @@ class PolicyOptions(ObservationOptions):
 
     def observation(self) -> dict[str, Any]:
         """The `ObservationOptions` part, as fields."""
-        return {item.name: getattr(self, item.name) for item in fields(ObservationOptions)}
+        return observation_fields(self)
+
+
+def observation_fields(source: Any) -> dict[str, Any]:
+    """The `ObservationOptions` fields of `source` (policy options, or a stored model config)."""
+    return {item.name: getattr(source, item.name) for item in fields(ObservationOptions)}
 
 
 @dataclass(frozen=True)
@@ -313,9 +318,8 @@ class RunConfig:
         model, registered = self.model, MODELS.get(self.model.type)
         own = {} if registered.options is None else {item.name: getattr(model, item.name)
                                                      for item in fields(registered.options)}
-        observation = {item.name: getattr(model, item.name) for item in fields(ObservationOptions)}
         return PolicyOptions(policy=model.type, policy_options=own, camera=self.env.camera,
-                             **{**observation, "encoder_options": dict(model.encoder_options)})
+                             **{**observation_fields(model), "encoder_options": dict(model.encoder_options)})
 
 
 def compose_run_config(algo: str, algo_config: Any, options: PolicyOptions, train: Any, env_args: Mapping[str, Any],
@@ -392,11 +396,17 @@ def _as_dict(value: Any) -> dict:
     return asdict(value) if is_dataclass(value) else dict(value)
 
 
+TASK_CHOICES = "dexvil.core.tasks:task_names"
+VARIANT_CHOICES = "dexvil.experts.manifest:expert_variants"
+WORKERS = {"parse": "workers"}
+"""Flag metadata the commands' options share: the registered tasks and expert variants as choices, a worker count."""
+
+
 @dataclass(frozen=True)
 class CollectConfig:
     """Expert demonstrations into an HDF5 dataset (parallel, resumable)."""
 
-    task: str = field(metadata={"choices_from": "dexvil.core.tasks:task_names"})
+    task: str = field(metadata={"choices_from": TASK_CHOICES})
     """task to collect"""
     episodes: int
     """episodes to roll out; episode i uses seed+i"""
@@ -408,7 +418,7 @@ class CollectConfig:
     """image size in pixels (the paper's 128)"""
     quality: Quality = "fast"
     """fast: no shadows, reflections or multisampling (much faster in software GL); paper: MuJoCo's defaults"""
-    workers: int = field(default=1, metadata={"parse": "workers"})
+    workers: int = field(default=1, metadata=WORKERS)
     """parallel worker processes, one env each: a number, or auto for this machine's cores"""
     seed: int = 0
     """seed of episode 0"""
@@ -416,7 +426,7 @@ class CollectConfig:
     """std of Gaussian noise added to executed actions, in [-1, 1] units (labels stay clean)"""
     only_success: bool = False
     """keep only episodes the expert solved"""
-    variant: str = field(default=DEFAULT_VARIANT, metadata={"choices_from": "dexvil.experts.manifest:expert_variants"})
+    variant: str = field(default=DEFAULT_VARIANT, metadata={"choices_from": VARIANT_CHOICES})
     """expert variant: hand_dapg (DAPG's policies), hand_vil (the same weights from hand_vil), hand_vil_cp
     (hand_vil's other checkpoints)"""
     compression: Compression = "gzip"
