@@ -44,10 +44,11 @@ def test_ppo_trains_the_students_network_and_writes_a_run(rl_run):
 
 
 def test_exported_student_acts_like_ppos_deterministic_policy():
+    from dexvil.algos import compose
     from dexvil.algos.bc import PolicyOptions
-    from dexvil.algos.visual_rl import _ppo, _vec_env, student_run_config
+    from dexvil.algos.visual_rl import VisualRLConfig, _ppo, _ppo_student, _vec_env
 
-    run_config = student_run_config("door", 32, PolicyOptions(), TINY)
+    run_config = _ppo_student(compose("visual-rl", VisualRLConfig(task="door", size=32), PolicyOptions(), TINY))
     venv = _vec_env(run_config.env, TINY)
     ppo = _ppo(venv, run_config.model, TINY, torch.device("cpu"))
     ppo.learn(32)  # moves weights and the proprio statistics away from their initial values
@@ -79,8 +80,10 @@ def test_cli_visual_rl_then_eval(tmp_path, capsys):
     out = tmp_path / "cli_rl"
     assert main(["train", "visual-rl", "--task", "door", "--size", "32", "--timesteps", "64",
                  "--envs", "2", "--n-steps", "32", "--batch-size", "32", "--ppo-epochs", "1", "--eval-episodes", "1",
-                 "--out", str(out)]) == 0
+                 "--camera", "fixed", "--dropout", "0.5", "--out", str(out)]) == 0
     assert "held-out success" in capsys.readouterr().out
+    stored = read_run_config(out)
+    assert (stored.env.camera, stored.model.dropout) == ("fixed", 0.0), "the flags' student, less PPO's dropout"
     assert main(["eval", str(out), "--episodes", "1"]) == 0
 
 

@@ -136,7 +136,7 @@ def _dagger_env_args(options: DaggerConfig) -> Mapping[str, Any]:
 
 
 def _rl_env_args(options: VisualRLConfig) -> Mapping[str, Any]:
-    return task_env_args(options.task, options.size, None)
+    return task_env_args(options.task, options.size)
 
 
 register_algorithm("bc", BCConfig, "dexvil.algos.bc:train", summary="behaviour cloning on --dataset")

@@ -19,10 +19,10 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from dexvil.algos import TrainResult, algorithm_options, read_dataset_env_args, trainer_options
+from dexvil.algos import TrainResult, algorithm_options, compose, read_dataset_env_args, trainer_options
 from dexvil.algos.bc import fit
 from dexvil.algos.configs import DaggerConfig
-from dexvil.core.config import PolicyOptions, RunConfig, TrainConfig, compose_run_config
+from dexvil.core.config import PolicyOptions, RunConfig, TrainConfig
 from dexvil.core.errors import ConfigError
 from dexvil.core.shifts import parse_factors
 from dexvil.data.hdf5 import (
@@ -30,7 +30,6 @@ from dexvil.data.hdf5 import (
     completed_demos,
     demo_index,
     open_hdf5,
-    read_env_args,
     rejected_episodes,
 )
 from dexvil.data.metrics import (
@@ -61,10 +60,10 @@ from dexvil.sim.rollout import EnvConfig
 
 
 def train(run: RunConfig, out: Path, *, resume: bool = False, progress: bool = True) -> TrainResult:
-    """The registered `dagger` algorithm (always resumes what `out` holds)."""
-    options, trainer = algorithm_options(run), trainer_options(run)
-    history = run_dagger(config=options, out=out, options=run.options(), train=trainer, progress=progress)
-    last = history[-1]
+    """The registered `dagger` algorithm (always resumes what `out` holds): `run`, composed once from a
+    `DaggerConfig`, the student's options and a `TrainConfig`, is each round's run with that round's epochs."""
+    history = _run_rounds(run, Path(out), progress)
+    last, trainer = history[-1], trainer_options(run)
     return TrainResult(run=Path(out), epochs=last.epochs, steps=last.steps, train_loss=last.train_loss,
                        valid_loss=None, success_rate=last.success_rate, success_ci95=last.success_ci95,
                        eval_episodes=trainer.eval_episodes, train_seconds=last.wall_seconds,
@@ -81,42 +80,45 @@ def run_dagger(
 ) -> list[RoundRecord]:
     """Run (or resume) DAgger in `out`; returns one record per round.
 
-    `options` (what the student sees) and `train` (optimiser, device, batch size;
-    its epochs are set per round) default to the paper's. `config.init_dataset` is round
-    0's data instead of fresh expert rollouts; `config.init_checkpoint`, a BC run trained
-    on it, is round 0's student (evaluated, not retrained).
+    `options` (what the student sees; without `config.init_dataset` it sees `config.camera`) and `train`
+    (optimiser, device, batch size; its epochs are set per round) default to the paper's. `config.init_dataset`
+    is round 0's data instead of fresh expert rollouts; `config.init_checkpoint`, a BC run trained on it, is
+    round 0's student (evaluated, not retrained).
     """
-    options, train = options or PolicyOptions(), train or TrainConfig()
+    options = options or PolicyOptions()
+    if not config.init_dataset:
+        options = replace(options, camera=config.camera)  # the student sees what its rollouts render
+    return _run_rounds(compose("dagger", config, options, train or TrainConfig()), Path(out), progress)
+
+
+def _run_rounds(run: RunConfig, out: Path, progress: bool) -> list[RoundRecord]:
+    """DAgger's rounds for `run`, resumed from what `out` holds; one record per round."""
+    config, train = algorithm_options(run), trainer_options(run)
+    if config.rounds < 1 or config.episodes_per_round < 1 or config.epochs_per_round < 1:
+        raise ConfigError("rounds, episodes per round and epochs per round must each be at least 1.")
+    parse_factors(config.randomize)  # an unknown shift factor is refused before any rollout
     init_dataset = Path(config.init_dataset) if config.init_dataset else None
     init_checkpoint = Path(config.init_checkpoint) if config.init_checkpoint else None
-    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if init_checkpoint is not None:
-        _adopt_bc_run(Path(init_checkpoint), init_dataset, out)
+        _adopt_bc_run(init_checkpoint, init_dataset, out)
     dataset = out / "data.hdf5"
     if init_dataset is not None:
+        if run.env.task != config.task:
+            raise ConfigError(f"--init-dataset holds {run.env.task} episodes, not {config.task}.")
         if not dataset.exists():
             shutil.copyfile(init_dataset, dataset)  # round 0's data: an existing BC dataset
-        with open_hdf5(dataset) as file:
-            env_args = read_env_args(file)
-        if env_args["task"] != config.task:
-            raise ConfigError(f"--init-dataset holds {env_args['task']} episodes, not {config.task}.")
-        cameras = tuple(env_args["cameras"])  # new rounds record every camera the dataset has
-        camera = options.camera or cameras[0]
-        if camera not in cameras:
-            raise ConfigError(f"--camera {camera} is not in --init-dataset, which has {', '.join(cameras)}.")
-        config = replace(config, size=env_args["size"], camera=camera)
+        cameras = tuple(run.dataset_env_args["cameras"])  # new rounds record every camera the dataset has
     else:
-        cameras = (config.camera,)
-    options = replace(options, camera=config.camera)  # the student sees what its rollouts render
+        cameras = (run.env.camera,)
+    # Rollouts render what the student sees (its camera and size: the init dataset's, when there is one).
+    config = replace(config, size=run.env.size, camera=run.env.camera)
+    run = replace(run, algo_config=asdict(config))
     _check_resumable(out, config)
     history = read_rounds(out)
     expert = load_expert(config.task, config.variant)
     collection = CollectConfig(task=config.task, episodes=config.episodes_per_round, out=dataset,
                                cameras=cameras, size=config.size, seed=config.episode_seed, variant=config.variant)
-    if config.rounds < 1 or config.episodes_per_round < 1 or config.epochs_per_round < 1:
-        raise ConfigError("rounds, episodes per round and epochs per round must each be at least 1.")
-    parse_factors(config.randomize)  # an unknown shift factor is refused before any rollout
     start = time.perf_counter() - (history[-1].wall_seconds if history else 0.0)
     try:
         for round_index in range(len(history), config.rounds):
@@ -124,14 +126,16 @@ def run_dagger(
             if round_index > 0 or init_dataset is None:
                 # Round 0 holds episodes 0…N−1 (or the init dataset's); round k ≥ 1 continues after them.
                 first = 0 if round_index == 0 else history[0].next_episode + (round_index - 1) * config.episodes_per_round
-                _roll_out(config, collection, expert, round_index, first, beta, out, options, train.eval_workers, progress)
+                _roll_out(config, collection, expert, round_index, first, beta, out, run.env.frames,
+                          train.eval_workers, progress)
             if round_index == 0 and init_checkpoint is not None:
                 result = _evaluate_adopted(out, train)
             else:
                 base = history[0].epochs if history else config.first_epochs or config.epochs_per_round
-                round_train = replace(train, epochs=base + config.epochs_per_round * round_index)
-                run = compose_run_config("dagger", config, options, round_train, read_dataset_env_args(dataset))
-                result = fit(run, dataset, out, resume=(out / "config.json").exists(), progress=progress,
+                epochs = base + config.epochs_per_round * round_index
+                round_run = replace(run, train={**run.train, "epochs": epochs},
+                                    dataset_env_args=read_dataset_env_args(dataset))
+                result = fit(round_run, dataset, out, resume=(out / "config.json").exists(), progress=progress,
                              schedule_from=history[-1].epochs if history else 0)  # a schedule per round
             with open_hdf5(dataset) as file:
                 finished = [demo_index(name) for name in completed_demos(file)] + rejected_episodes(file)
@@ -180,13 +184,13 @@ def _check_resumable(out: Path, config: DaggerConfig) -> None:
 
 
 def _roll_out(config: DaggerConfig, collection: CollectConfig, expert, round_index: int, first: int, beta: float,
-              out: Path, options: PolicyOptions, workers: int, progress: bool) -> None:
+              out: Path, frames: int, workers: int, progress: bool) -> None:
     """Episodes first … first + N − 1 of the run's dataset (seed = seed + index), with the round's β-mixture."""
     if round_index == 0 or beta >= 1.0:
         actor = expert
     else:
         actor = StudentPolicy.load(out)
-    frames = read_run_config(out).env.frames if (out / "config.json").exists() else options.frames
+    frames = read_run_config(out).env.frames if (out / "config.json").exists() else frames  # an adopted run's
     env = EnvConfig(task=config.task, camera=config.camera, size=config.size, frames=frames, touch="raw",
                     shift=parse_factors(config.randomize),
                     shift_level=config.randomize_level)
@@ -209,8 +213,7 @@ def _adopt_bc_run(bc_run: Path, init_dataset: Path | None, out: Path) -> None:
     if init_dataset is None:
         raise ConfigError("--init-checkpoint needs --init-dataset: the dataset that run was trained on.")
     bc_config = read_run_config(bc_run)
-    with open_hdf5(init_dataset) as file:
-        env_args = read_env_args(file)
+    env_args = read_dataset_env_args(init_dataset)
     if bc_config.dataset_env_args != env_args:
         raise CheckpointError(
             f"{bc_run} was trained on a dataset with {bc_config.dataset_env_args}, but --init-dataset has {env_args}."

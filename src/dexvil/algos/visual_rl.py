@@ -26,7 +26,7 @@ from gymnasium import spaces
 from torch import nn
 from tqdm.auto import tqdm
 
-from dexvil.algos import TrainResult, algorithm_options, trainer_options
+from dexvil.algos import TrainResult, compose, trainer_options
 from dexvil.algos.configs import RLConfig, VisualRLConfig
 from dexvil.algos.lifecycle import Lifecycle, open_run
 from dexvil.core.config import (
@@ -34,8 +34,6 @@ from dexvil.core.config import (
     ModelConfig,
     PolicyOptions,
     RunConfig,
-    compose_run_config,
-    task_env_args,
 )
 from dexvil.core.errors import DexvilError
 from dexvil.core.tasks import FRAME_SIZE
@@ -72,10 +70,9 @@ class VisuomotorExtractor(BaseFeaturesExtractor):
 
 
 def train(run: RunConfig, out: Path, *, resume: bool = False, progress: bool = True) -> TrainResult:
-    """The registered `visual-rl` algorithm: `run` composed from a `VisualRLConfig` and an `RLConfig`."""
-    task = algorithm_options(run)
-    return train_visual_rl(task=task.task, out=out, size=task.size, options=run.options(),
-                           config=trainer_options(run), resume=resume, progress=progress)
+    """The registered `visual-rl` algorithm: `run`, composed once from a `VisualRLConfig`, the student's options
+    and an `RLConfig`, trained as it is (less dropout and a dataset, which PPO's student has not)."""
+    return _train(_ppo_student(run), Path(out), resume, progress)
 
 
 def train_visual_rl(
@@ -89,9 +86,20 @@ def train_visual_rl(
     progress: bool = True,
 ) -> TrainResult:
     """Train (or resume) PPO on `task`'s shaped reward in `out`; returns the final metrics."""
-    options, config, out = options or PolicyOptions(), config or RLConfig(), Path(out)
+    run = compose("visual-rl", VisualRLConfig(task=task, size=size), options or PolicyOptions(), config or RLConfig())
+    return train(run, out, resume=resume, progress=progress)
+
+
+def _ppo_student(run: RunConfig) -> RunConfig:
+    """PPO's student: no dropout (its rollouts use the network in eval mode) and no dataset."""
+    return replace(run, model=replace(run.model, dropout=0.0), dataset_env_args={})
+
+
+def _train(run: RunConfig, out: Path, resume: bool, progress: bool) -> TrainResult:
+    """PPO for `run` in `out` (a resumed run's student must be `run`'s)."""
+    config, task = trainer_options(run), run.env.task
     device = resolve_device(config.device)
-    run_config = open_run(out, student_run_config(task, size, options, config), resume, keep_student=False)
+    run_config = open_run(out, run, resume, keep_student=False)
     venv = _vec_env(run_config.env, config)
     ppo = _ppo(venv, run_config.model, config, device)
     progress_state = {"epoch": 0, "step": 0, "timesteps": 0, "trajectories": 0, "train_seconds": 0.0,
@@ -205,12 +213,6 @@ def _ppo(venv: VecNormalize, model_config: ModelConfig, config: RLConfig, device
                n_epochs=config.n_epochs, learning_rate=config.lr, gamma=config.gamma, gae_lambda=config.gae_lambda,
                clip_range=config.clip_range, ent_coef=config.ent_coef, seed=config.seed, device=device,
                policy_kwargs=policy_kwargs, verbose=0)
-
-
-def student_run_config(task: str, size: int, options: PolicyOptions, config: RLConfig) -> RunConfig:
-    """The run config of a visual RL student (no dropout: PPO's rollouts use the network in eval mode)."""
-    return compose_run_config("visual-rl", VisualRLConfig(task=task, size=size), replace(options, dropout=0.0), config,
-                              task_env_args(task, size, options.camera), from_dataset=False)
 
 
 def _trainer_state(ppo: PPO, venv: VecNormalize, progress_state: dict) -> dict:

@@ -341,9 +341,11 @@ def compose_run_config(algo: str, algo_config: Any, options: PolicyOptions, trai
                      train=_as_dict(train), algo=algo, algo_config=_as_dict(algo_config))
 
 
-def task_env_args(task: str, size: int, camera: str | None) -> dict[str, Any]:
-    """env_args for an algorithm that renders its own frames (no dataset): `camera` (default vil_camera) at `size`."""
-    return {"task": task, "size": size, "cameras": [camera or "vil_camera"], "quality": "fast"}
+def task_env_args(task: str, size: int, camera: str | None = None) -> dict[str, Any]:
+    """env_args for an algorithm that renders its own frames (no dataset): `camera`, or every camera of the task
+    (`vil_camera`, the paper's, first), at `size`."""
+    return {"task": task, "size": size, "cameras": [camera] if camera else list(get_task(task).cameras),
+            "quality": "fast"}
 
 
 def write_run_config(run: Path, config: RunConfig) -> None:
