@@ -259,6 +259,9 @@ def test_robustness_scores_the_final_students_under_each_shift_and_all_at_once(s
     shutil.rmtree(out / "fig4" / "pen" / "bc" / "seed0" / "run")
     capsys.readouterr()
     assert main(argv) == 2 and "the student's run folder is needed" in capsys.readouterr().err
+    (out / "robustness" / "robustness.md").unlink()
+    assert main(["plot", str(out)]) == 0, "drawing the table from the scored cells needs no run folder"
+    assert (out / "robustness" / "robustness.md").read_text() == table
 
 
 def test_plans_the_few_demo_protocol():

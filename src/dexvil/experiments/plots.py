@@ -119,8 +119,9 @@ def plot_dagger_curve(run: Path, out: Path | None = None) -> Path:
 
 def plot_reproduction(root: Path) -> list[Path]:
     """Fig. 4 and Fig. 5 PNGs per task, Table I and the summary beside the paper as markdown, from the result.json
-    files under `root`."""
+    files under `root`; the robustness table and figure where `root` has scored cells."""
     from dexvil.experiments.plan import read_results
+    from dexvil.experiments.robustness import scored_cells, write_robustness
     from dexvil.experiments.summary import SUMMARY, write_summary
 
     results = read_results(root)
@@ -137,6 +138,8 @@ def plot_reproduction(root: Path) -> list[Path]:
     if table:
         written.append(_write_table1(table, Path(root) / "table1" / "table1.md"))
     written.append(write_summary(results, Path(root) / SUMMARY))
+    if scored_cells(root):
+        written += write_robustness(root)
     return written
 
 

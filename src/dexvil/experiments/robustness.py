@@ -56,13 +56,15 @@ def robustness(out: Path, *, episodes: int = 100, factors: Sequence[str] = FACTO
     return write_robustness(out, episodes, factors, levels)
 
 
-def _students(out: Path) -> list[dict]:
+def _students(out: Path, *, scoring: bool = True) -> list[dict]:
+    """The sweep's seed-0 students with test episodes; `scoring` needs their run folders too (drawing the table
+    from the cells does not)."""
     students = [r for r in read_results(out) if (r["experiment"], r["name"]) in STUDENTS and r["seed"] == 0
                 and r.get("per_episode", {}).get("test")]
     if not students:
         raise MissingFileError(f"{out} has no final students with test episodes (fig4 bc/dagger, fig5 no-touch, seed "
                                "0): run `dexvil reproduce fig4` and `fig5` there first.")
-    missing = [r for r in students if not (out / r["run_folder"]).is_dir()]
+    missing = [r for r in students if scoring and not (out / r["run_folder"]).is_dir()]
     if missing:
         raise MissingFileError(f"{out / missing[0]['run_folder']} is gone: the student's run folder is needed to "
                                "score it under shift (rerun that run).")
@@ -74,13 +76,16 @@ def _cell_path(out: Path, result: dict, shift: Sequence[str], level: str) -> Pat
     return out / "robustness" / result["task"] / result["name"] / f"seed{result['seed']}" / f"{name}-{level}.json"
 
 
-def write_robustness(out: Path, episodes: int, factors: Sequence[str] = FACTORS,
+def write_robustness(out: Path, episodes: int | None = None, factors: Sequence[str] = FACTORS,
                      levels: Sequence[str] = LEVELS) -> list[Path]:
-    """robustness.md and robustness.png from the per-episode files under OUT/robustness."""
+    """robustness.md and robustness.png from the per-episode files under OUT/robustness (the cells that have
+    landed); `episodes` defaults to the cells' own count."""
     out = Path(out)
+    if episodes is None:
+        episodes = len(read_json(next(iter(scored_cells(out))), "delete it to score that cell again"))
     rows, drops = [], {}
     names = [*factors, ALL]
-    for result in _students(out):
+    for result in _students(out, scoring=False):
         clean = result["per_episode"]["test"][:episodes]
         clean_matrix = episode_matrix([clean])
         for level in levels:
@@ -110,9 +115,14 @@ def write_robustness(out: Path, episodes: int, factors: Sequence[str] = FACTORS,
     return [table, _plot(out / "robustness" / "robustness.png", drops, names, levels)]
 
 
+def scored_cells(out: Path) -> list[Path]:
+    """The per-episode files of the cells scored under OUT/robustness."""
+    return sorted((Path(out) / "robustness").glob("*/*/seed*/*-*.json"))
+
+
 def _touch_rows(out: Path, episodes: int, names: Sequence[str], levels: Sequence[str]) -> list[str]:
     rows = []
-    by_key = {(r["task"], r["name"]): r for r in _students(out)}
+    by_key = {(r["task"], r["name"]): r for r in _students(out, scoring=False)}
     for task in sorted({task for task, _ in by_key}):
         touch, no_touch = by_key.get((task, "dagger")), by_key.get((task, "no-touch"))
         if not (touch and no_touch):
