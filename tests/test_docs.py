@@ -3,13 +3,16 @@ fails), and every Python block of the README and of the docs pages runs as a scr
 
 A block whose first line is `# file: NAME.py` is written as that file (a module the page's later blocks and
 commands import) instead of being run. In the tutorial and the extending page the `bash` blocks run too, with the
-venv's `dexvil`.
+venv's `dexvil`; elsewhere they show commands too long to run here, so every `dexvil` command in them is checked
+against the CLI instead: its subcommand exists and each flag it shows is one that subcommand has.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -22,6 +25,7 @@ PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 RUN_SHELL = {"tutorial.md", "extending.md"}
 BLOCK = re.compile(r"^```(\w+)[^\n]*\n(.*?)^```", re.M | re.S)
 FILE = re.compile(r"# file: ([\w./-]+)\n")
+GLOBAL_VALUES = {"--gl", "--executor", "--ray-address"}
 
 
 def blocks(page: Path) -> list[tuple[str, str]]:
@@ -54,3 +58,49 @@ def test_the_code_blocks_of_a_page_run(page, tmp_path):
         command = [sys.executable, script.name] if language == "python" else ["bash", "-euo", "pipefail", script.name]
         done = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, env=env, timeout=900)
         assert done.returncode == 0, f"{page.name}, block {number}:\n{code}\n{done.stdout[-2000:]}{done.stderr[-3000:]}"
+
+
+def shown_commands() -> list[tuple[str, str]]:
+    """(page, command line) of every `dexvil` command in the bash blocks that are not run."""
+    commands = []
+    for page in PAGES:
+        if page.name in RUN_SHELL:
+            continue
+        for language, code in BLOCK.findall(page.read_text()):
+            if language == "bash":
+                lines = code.replace("\\\n", " ").splitlines()
+                commands += [(page.name, line.strip()) for line in lines if line.strip().startswith("dexvil ")]
+    return commands
+
+
+def _subcommand(parser: argparse.ArgumentParser, words: list[str]) -> tuple[argparse.ArgumentParser, list[str]]:
+    """The parser of the (nested) subcommand that `words` name, and the words after it."""
+    while True:
+        choices = next((action.choices for action in parser._actions
+                        if isinstance(action, argparse._SubParsersAction)), None)
+        if not choices or not words or words[0] not in choices:
+            return parser, words
+        parser, words = choices[words[0]], words[1:]
+
+
+def test_every_command_the_docs_show_has_the_flags_they_show():
+    from dexvil.cli.commands import _parser
+
+    parser, commands, wrong = _parser(), shown_commands(), []
+    assert len(commands) > 20, "the pages show dexvil commands"
+    for page, line in commands:
+        words = shlex.split(re.sub(r"[\[\]]|#.*", " ", line))[1:]
+        start = 0
+        while start < len(words) and words[start] in parser._option_string_actions:  # global options first
+            start += 2 if words[start] in GLOBAL_VALUES else 1
+        words = words[start:]
+        if words[:1] == ["train"] and words[1:2] and words[1].startswith("-"):
+            words.insert(1, "bc")  # `train --config RUN …`: the stored run's algorithm (these runs are BC's)
+        command, rest = _subcommand(parser, words)
+        if command is parser or any(isinstance(action, argparse._SubParsersAction) for action in command._actions):
+            wrong.append(f"{page}: `{line}` names no command")
+            continue
+        flags = {word.split("=")[0].rstrip(",") for word in rest if word.startswith("--")}
+        wrong += [f"{page}: `{line}`: {command.prog} has no {flag}" for flag in sorted(flags)
+                  if flag not in command._option_string_actions]
+    assert not wrong, "\n".join(wrong)
