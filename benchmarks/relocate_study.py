@@ -30,7 +30,7 @@ VARIANTS: dict[str, tuple[PolicyOptions, str]] = {
     "keypoints": (replace(PAPER, encoder="spatial-softmax"), "none"),
     "keypoints+shift": (replace(PAPER, encoder="spatial-softmax"), "shift"),
     "keypoints+shift+close": (replace(PAPER, encoder="spatial-softmax", camera="close"), "shift"),
-    "keypoints+shift+close-touch": (replace(PAPER, encoder="spatial-softmax", camera="close", touch=False), "shift"),
+    "keypoints+shift+close-touch": (replace(PAPER, encoder="spatial-softmax", camera="close", use_touch=False), "shift"),
     "paper+close": (replace(PAPER, camera="close"), "none"),
 }
 

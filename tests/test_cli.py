@@ -1,6 +1,7 @@
 """The CLI, run in-process through `main([...])`."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -229,3 +230,20 @@ def test_flags_from_a_dataclass_take_paths_lists_positionals_and_required_values
             parser.parse_args(argv)
         assert complaint in capsys.readouterr().err
     assert "(default: easy hard)" in parser.format_help() and "(default: vil_camera)" in parser.format_help()
+
+
+def test_an_algorithm_whose_options_repeat_a_students_field_is_one_sentence(tmp_path):
+    """Each flag sets one field, so a plug-in algorithm that names a field of the student's options is refused."""
+    (tmp_path / "clash_plugin.py").write_text(
+        "from dataclasses import dataclass\n"
+        "from dexvil import register_algorithm\n\n\n"
+        "@dataclass(frozen=True)\n"
+        "class ClashOptions:\n"
+        "    task: str\n"
+        "    camera: str = 'fixed'\n\n\n"
+        "register_algorithm('clash', ClashOptions, 'clash_plugin:train')\n")
+    done = subprocess.run([sys.executable, "-m", "dexvil", "train", "clash", "--help"], capture_output=True, text=True,
+                          env={**os.environ, "DEXVIL_PLUGINS": "clash_plugin", "PYTHONPATH": str(tmp_path)})
+    assert done.returncode == 2
+    assert ("clash's options and the student's both have a field camera, so --camera would set two settings: rename "
+            "the one in the clash algorithm's dataclass.") in done.stderr

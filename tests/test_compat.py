@@ -89,11 +89,12 @@ def test_config_of_an_old_bc_run_gives_its_settings_and_asks_for_the_dataset_it_
 
 
 def test_a_dagger_run_from_before_its_evaluation_was_the_trainers_keeps_its_settings(tmp_path):
-    """DAgger's options once held the rollouts' seed as `seed` and repeated the trainer's workers and evaluation."""
+    """DAgger's options once held the rollouts' seed as `seed`, repeated the trainer's workers and evaluation, and
+    named the student's camera again."""
     run = tmp_path / "dagger"
     run.mkdir()
     algo = {"name": "dagger", "task": "door", "rounds": 2, "episodes_per_round": 2, "seed": 1000, "workers": 2,
-            "eval_episodes": 10, "eval_seed": 10000}
+            "eval_episodes": 10, "eval_seed": 10000, "camera": "vil_camera"}
     train = {"epochs": 3, "seed": 1, "eval_episodes": 10, "eval_seed": 10000, "eval_workers": 2}
     (run / "config.json").write_text(json.dumps({**OLD_CONFIG, "algo": algo, "train": train}))
     config = read_run_config(run)

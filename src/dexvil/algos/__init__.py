@@ -132,7 +132,7 @@ def dataset_env_args(options: Any) -> dict[str, Any]:
 def _dagger_env_args(options: DaggerConfig) -> Mapping[str, Any]:
     if options.init_dataset:
         return read_dataset_env_args(options.init_dataset)
-    return task_env_args(options.task, options.size, options.camera)
+    return task_env_args(options.task, options.size)
 
 
 def _rl_env_args(options: VisualRLConfig) -> Mapping[str, Any]:

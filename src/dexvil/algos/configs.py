@@ -38,9 +38,7 @@ class DaggerConfig:
     """epochs of round 0 (BC on the expert data; default: --epochs-per-round)"""
     schedule: BetaSchedule = field(default_factory=BetaSchedule)
     size: int = FRAME_SIZE
-    """camera frame size of new rollouts"""
-    camera: str = "vil_camera"
-    """camera the student learns from and rollouts render"""
+    """camera frame size of new rollouts (they render the student's --camera)"""
     episode_seed: int = 0
     """seed of round 0's first episode (round k continues after the previous rounds); the trainer's --seed is the
     network's"""

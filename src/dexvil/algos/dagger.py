@@ -80,15 +80,13 @@ def run_dagger(
 ) -> list[RoundRecord]:
     """Run (or resume) DAgger in `out`; returns one record per round.
 
-    `options` (what the student sees; without `config.init_dataset` it sees `config.camera`) and `train`
-    (optimiser, device, batch size; its epochs are set per round) default to the paper's. `config.init_dataset`
+    `options` (what the student sees; its camera is what the rollouts render) and `train` (optimiser, device,
+    batch size; its epochs are set per round) default to the paper's. `config.init_dataset`
     is round 0's data instead of fresh expert rollouts; `config.init_checkpoint`, a BC run trained on it, is
     round 0's student (evaluated, not retrained).
     """
-    options = options or PolicyOptions()
-    if not config.init_dataset:
-        options = replace(options, camera=config.camera)  # the student sees what its rollouts render
-    return _run_rounds(compose("dagger", config, options, train or TrainConfig()), Path(out), progress)
+    return _run_rounds(compose("dagger", config, options or PolicyOptions(), train or TrainConfig()), Path(out),
+                       progress)
 
 
 def _run_rounds(run: RunConfig, out: Path, progress: bool) -> list[RoundRecord]:
@@ -111,10 +109,10 @@ def _run_rounds(run: RunConfig, out: Path, progress: bool) -> list[RoundRecord]:
         cameras = tuple(run.dataset_env_args["cameras"])  # new rounds record every camera the dataset has
     else:
         cameras = (run.env.camera,)
-    # Rollouts render what the student sees (its camera and size: the init dataset's, when there is one).
-    config = replace(config, size=run.env.size, camera=run.env.camera)
+    # Rollouts render what the student sees (its camera; its size: the init dataset's, when there is one).
+    config = replace(config, size=run.env.size)
     run = replace(run, algo_config=asdict(config))
-    _check_resumable(out, config)
+    _check_resumable(out, config, run.env.camera)
     history = read_rounds(out)
     expert = load_expert(config.task, config.variant)
     collection = CollectConfig(task=config.task, episodes=config.episodes_per_round, out=dataset,
@@ -126,7 +124,7 @@ def _run_rounds(run: RunConfig, out: Path, progress: bool) -> list[RoundRecord]:
             if round_index > 0 or init_dataset is None:
                 # Round 0 holds episodes 0…N−1 (or the init dataset's); round k ≥ 1 continues after them.
                 first = 0 if round_index == 0 else history[0].next_episode + (round_index - 1) * config.episodes_per_round
-                _roll_out(config, collection, expert, round_index, first, beta, out, run.env.frames,
+                _roll_out(config, collection, expert, round_index, first, beta, out, run.env,
                           train.eval_workers, progress)
             if round_index == 0 and init_checkpoint is not None:
                 result = _evaluate_adopted(out, train)
@@ -164,38 +162,37 @@ RESUMABLE = ("rounds", "eval_episodes", "eval_seed", "workers")
 finished rounds' data or training."""
 
 
-def _check_resumable(out: Path, config: DaggerConfig) -> None:
-    """A clear error where `out` holds a DAgger run whose data-defining options differ from `config`'s."""
+def _check_resumable(out: Path, config: DaggerConfig, camera: str) -> None:
+    """A clear error where `out` holds a DAgger run whose data-defining options (`config`'s and the camera its
+    rollouts render) differ from these."""
     if not (out / "config.json").exists():
         return  # a new run
     stored = read_run_config(out)
     if stored.algo != "dagger":
         return  # round 0 of a run that adopted a BC run: its config.json is that run's
-    wanted = asdict(config)
-    changed = [name for name, value in stored.algo_config.items()
-               if name in wanted and name not in RESUMABLE and wanted[name] != value]
+    wanted, held = {**asdict(config), "camera": camera}, {**stored.algo_config, "camera": stored.env.camera}
+    changed = [name for name, value in held.items() if name in wanted and name not in RESUMABLE and wanted[name] != value]
     if changed:
         name = changed[0]
         raise ConfigError(
-            f"{out} holds a DAgger run with {name} {stored.algo_config[name]!r}, not {wanted[name]!r}: resume it "
+            f"{out} holds a DAgger run with {name} {held[name]!r}, not {wanted[name]!r}: resume it "
             f"with its own settings (`--config {out / 'config.json'}`; only "
             f"{', '.join('--' + option.replace('_', '-') for option in RESUMABLE)} may change), or choose another --out."
         )
 
 
 def _roll_out(config: DaggerConfig, collection: CollectConfig, expert, round_index: int, first: int, beta: float,
-              out: Path, frames: int, workers: int, progress: bool) -> None:
+              out: Path, student: EnvConfig, workers: int, progress: bool) -> None:
     """Episodes first … first + N − 1 of the run's dataset (seed = seed + index), with the round's β-mixture."""
     if round_index == 0 or beta >= 1.0:
         actor = expert
     else:
         actor = StudentPolicy.load(out)
-    frames = read_run_config(out).env.frames if (out / "config.json").exists() else frames  # an adopted run's
-    env = EnvConfig(task=config.task, camera=config.camera, size=config.size, frames=frames, touch="raw",
-                    shift=parse_factors(config.randomize),
-                    shift_level=config.randomize_level)
-    others = tuple(camera for camera in collection.cameras if camera != config.camera)
-    spec = RecordSpec(actor=actor, labeller=expert, cameras=(config.camera, *others), beta=beta,
+    frames = read_run_config(out).env.frames if (out / "config.json").exists() else student.frames  # an adopted run's
+    env = EnvConfig(task=config.task, camera=student.camera, size=config.size, frames=frames, touch="raw",
+                    shift=parse_factors(config.randomize), shift_level=config.randomize_level)
+    others = tuple(camera for camera in collection.cameras if camera != student.camera)
+    spec = RecordSpec(actor=actor, labeller=expert, cameras=(student.camera, *others), beta=beta,
                       source=f"dagger round {round_index}")
     with DemoWriter(out / "data.hdf5", collection.env_args()) as writer:
         done = writer.done_indices()

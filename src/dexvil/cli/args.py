@@ -6,8 +6,8 @@ contributes its own fields. Metadata may rename the flag ("flag"), map choices t
 {"jsonl": False, ...}), take choices from a function ("choices_from": "module:function"), make a tuple field
 a repeatable flag ("repeat": True) or one of several values ("nargs": "+"), make a field positional
 ("positional": True), name its value in the help ("metavar"), or name a parser ("parse": "workers" takes a
-number or auto, auto by default on the command line). A field named by
-several parts (`--camera` of a DAgger config and of its student's options) is one flag that sets all of them.
+number or auto, auto by default on the command line). Policy classes (and encoders) that share an
+option name share its flag (`--horizon` of diffusion and act): only the chosen one reads it.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ import itertools
 import textwrap
 import types
 import typing
-from collections.abc import Iterable, Iterator, Mapping
-from dataclasses import MISSING, Field, dataclass, fields, is_dataclass
+from collections.abc import Iterator, Mapping
+from dataclasses import MISSING, Field, fields, is_dataclass
 from typing import Any
 
 from dexvil.core.config import stored_fields
@@ -172,8 +172,6 @@ def build(cls: type, namespace: argparse.Namespace, *, overrides: Mapping[str, A
         if not hasattr(namespace, name) or _is_mapping(hint):
             continue  # left to the dataclass's default (a field this command does not show)
         value = getattr(namespace, name)
-        if isinstance(value, PartValues):
-            value = value.values[cls]
         if value is None and field.default is MISSING and field.default_factory is MISSING:
             raise argparse.ArgumentTypeError(f"--{name.replace('_', '-')} is required (or give --config)")
         if value is None and (field.metadata.get("repeat") or "nargs" in field.metadata):
@@ -186,49 +184,38 @@ def build(cls: type, namespace: argparse.Namespace, *, overrides: Mapping[str, A
     return cls(**values)
 
 
-@dataclass(frozen=True)
-class PartValues:
-    """The `--config` default of a flag that several parts share where the stored run gave them different
-    values: each part's own.
-    A flag given on the command line replaces it, and so sets every part."""
-
-    values: Mapping[type, Any]
-
-
 def flag_values(*parts: tuple[type, Mapping[str, Any]]) -> dict[str, Any]:
     """The namespace values that would build each part: a dataclass and its values as `asdict` wrote them (for
-    `--config`: a run's stored settings as defaults). A flag that two parts hold with different values gets their
-    `PartValues`. Fields a part lacks keep their flag's default, so a run stored by an older dexvil that did not
-    record a required field (a BC run's dataset) still gives its other settings; `build` asks for the rest.
+    `--config`: a run's stored settings as defaults). Fields a part lacks keep their flag's default, so a run
+    stored by an older dexvil that did not record a required field (a BC run's dataset) still gives its other
+    settings; `build` asks for the rest.
     """
-    return _merged(entry for cls, stored in parts for entry in _owned_values(cls, stored_fields(cls, stored)))
+    return {name: value for cls, stored in parts for name, value in _flag_values(cls, stored_fields(cls, stored))}
 
 
-def _owned_values(cls: type, present: Mapping[str, Any]) -> Iterator[tuple[type, str, Any]]:
-    """(the dataclass holding the field, its flag's dest, the flag's value) of each field of `cls` in `present`."""
+def flag_names(cls: type, skip: tuple[str, ...] = ()) -> set[str]:
+    """The dests of the flags `add_flags` makes for `cls` (nested dataclasses' too), less `skip`."""
+    hints = typing.get_type_hints(cls)
+    names: set[str] = set()
+    for field in fields(cls):
+        if field.init and field.name not in skip and not _is_mapping(hints[field.name]):
+            names |= flag_names(hints[field.name], skip) if is_dataclass(hints[field.name]) else {dest(field)}
+    return names
+
+
+def _flag_values(cls: type, present: Mapping[str, Any]) -> Iterator[tuple[str, Any]]:
+    """(its flag's dest, the flag's value) of each field of `cls` in `present`."""
     hints = typing.get_type_hints(cls)
     for field in fields(cls):
         if field.name not in present:
             continue
         value, hint = present[field.name], hints[field.name]
         if is_dataclass(hint):
-            yield from _owned_values(hint, {f.name: getattr(value, f.name) for f in fields(value)})
+            yield from _flag_values(hint, {f.name: getattr(value, f.name) for f in fields(value)})
         elif "choices" in field.metadata:
-            yield cls, dest(field), {v: label for label, v in field.metadata["choices"].items()}[value]
+            yield dest(field), {v: label for label, v in field.metadata["choices"].items()}[value]
         elif not _is_mapping(hint):
-            yield cls, dest(field), value
-
-
-def _merged(entries: Iterable[tuple[type, str, Any]]) -> dict[str, Any]:
-    """One value per flag: the parts' value where they agree, else their `PartValues`."""
-    by_flag: dict[str, dict[type, Any]] = {}
-    for owner, name, value in entries:
-        by_flag.setdefault(name, {})[owner] = value
-    values: dict[str, Any] = {}
-    for name, owned in by_flag.items():
-        first, *others = owned.values()
-        values[name] = first if all(value == first for value in others) else PartValues(owned)
-    return values
+            yield dest(field), value
 
 
 def _default(field: Field) -> Any:

@@ -7,6 +7,7 @@ written in as `train NAME` before parsing; the removed `--algo NAME` spelling ge
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 from pathlib import Path
 
@@ -99,6 +100,21 @@ def _run_config(args: argparse.Namespace):
         raise ConfigError(f"dexvil train {algorithm.name}: {error}.") from None
 
 
+def _check_one_part_per_flag(algorithm) -> None:
+    """A clear error where an algorithm's options, its student's and its trainer's name one flag twice: each flag
+    sets one field (a stored run's values could not both be its default)."""
+    from dexvil.cli.args import flag_names
+    from dexvil.core.config import PolicyOptions
+
+    parts = {f"{algorithm.name}'s options": flag_names(algorithm.config), "the student's": flag_names(PolicyOptions),
+             "its trainer's": flag_names(algorithm.trainer, algorithm.unused)}
+    for (first, one), (second, other) in itertools.combinations(parts.items(), 2):
+        if one & other:
+            flag = "--" + sorted(one & other)[0].replace("_", "-")
+            raise ConfigError(f"{first} and {second} both have a field {flag[2:]}, so {flag} would set two settings: "
+                              f"rename the one in the {algorithm.name} algorithm's dataclass.")
+
+
 def _field_names(cls: type | None) -> list[str]:
     from dataclasses import fields
 
@@ -137,6 +153,7 @@ def add_train_parser(commands: argparse._SubParsersAction) -> dict[str, argparse
     parsers = {}
     for name in ALGORITHMS:
         algorithm = ALGORITHMS.get(name)
+        _check_one_part_per_flag(algorithm)
         parser = algorithms.add_parser(name, help=algorithm.summary, description=algorithm.summary)
         parser.add_argument("--out", required=True, help="run folder: config.json, metrics.jsonl, checkpoint/")
         parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")

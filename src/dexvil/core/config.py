@@ -310,6 +310,8 @@ class RunConfig:
             algo["episode_seed"] = algo.pop("seed")
             for key in ("workers", "eval_episodes", "eval_seed"):  # the trainer's part holds the same values
                 algo.pop(key, None)
+        if algo["name"] == "dagger":
+            algo.pop("camera", None)  # before the rollouts rendered the student's camera (env.camera, the same)
         return cls(model=model_type.config.from_dict(model), env=from_fields(EnvConfig, values["env"]),
                    dataset_env_args=values["dataset_env_args"], train=train, algo=algo.pop("name"), algo_config=algo)
 
