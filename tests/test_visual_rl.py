@@ -4,6 +4,7 @@ import json
 import signal
 import subprocess
 import sys
+import tempfile
 
 import numpy as np
 import pytest
@@ -43,7 +44,7 @@ def test_ppo_trains_the_students_network_and_writes_a_run(rl_run):
     assert model.features[2].in_features == 3 * 32 * 4 * 4, "the paper's network, as for BC"
 
 
-def test_exported_student_acts_like_ppos_deterministic_policy():
+def test_exported_student_acts_like_ppos_deterministic_policy(tmp_path, monkeypatch):
     from dexvil.algos import compose
     from dexvil.algos.bc import PolicyOptions
     from dexvil.algos.visual_rl import VisualRLConfig, _ppo, _ppo_student, _vec_env
@@ -51,7 +52,9 @@ def test_exported_student_acts_like_ppos_deterministic_policy():
     run_config = _ppo_student(compose("visual-rl", VisualRLConfig(task="door", size=32), PolicyOptions(), TINY))
     venv = _vec_env(run_config.env, TINY)
     ppo = _ppo(venv, run_config.model, TINY, torch.device("cpu"))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     ppo.learn(32)  # moves weights and the proprio statistics away from their initial values
+    assert not list(tmp_path.iterdir()), "SB3's logger leaves no folder in the temporary directory"
     raw = venv.get_original_obs()
     expected, _ = ppo.predict(venv.normalize_obs(raw), deterministic=True)
     student = StudentPolicy(export_student(ppo, venv, run_config.model))

@@ -46,6 +46,7 @@ from dexvil.networks.policy import load_training_state
 try:
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 except ImportError as error:  # pragma: no cover - depends on the installed extras
@@ -209,10 +210,13 @@ def _ppo(venv: VecNormalize, model_config: ModelConfig, config: RLConfig, device
     if device.type == "cpu":
         torch.set_num_threads(available_cores())
         keep_freed_memory()
-    return PPO("MultiInputPolicy", venv, n_steps=config.n_steps, batch_size=config.batch_size,
-               n_epochs=config.n_epochs, learning_rate=config.lr, gamma=config.gamma, gae_lambda=config.gae_lambda,
-               clip_range=config.clip_range, ent_coef=config.ent_coef, seed=config.seed, device=device,
-               policy_kwargs=policy_kwargs, verbose=0)
+    ppo = PPO("MultiInputPolicy", venv, n_steps=config.n_steps, batch_size=config.batch_size,
+              n_epochs=config.n_epochs, learning_rate=config.lr, gamma=config.gamma, gae_lambda=config.gae_lambda,
+              clip_range=config.clip_range, ent_coef=config.ent_coef, seed=config.seed, device=device,
+              policy_kwargs=policy_kwargs, verbose=0)
+    # Its values only (the run's metrics are dexvil's): SB3's default logger makes a temporary folder per learn().
+    ppo.set_logger(Logger(folder=None, output_formats=[]))
+    return ppo
 
 
 def _trainer_state(ppo: PPO, venv: VecNormalize, progress_state: dict) -> dict:
