@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# The paper's Fig. 4, Fig. 5 and Table I at the cpu-long budget, resumable across machines and sessions; every
-# final student scored once on the test seeds of docs/protocol.md.
+# The paper's Fig. 4, Fig. 5 and Table I at the cpu-long budget, then the domain-randomised students and the
+# robustness table, resumable across machines and sessions; every final student scored once on the test seeds
+# of docs/protocol.md.
 #
 #   scripts/cpu_long.sh [OUT]        # default OUT: results-cpu-long (git-ignored)
 #
 # OUT holds the runs (datasets, checkpoints: large). After each sweep, every finished run's result.json and
-# per-episode files, the experts' test episodes, the figures, Table I and summary.md (every paper number beside
-# dexvil's) are copied into docs/results/final/ (small, committed; docs/results/cpu-long/ keeps the first sweep,
+# per-episode files, the experts' test episodes, the figures, Table I, summary.md (every paper number beside
+# dexvil's) and the robustness cells and table are copied into docs/results/final/ (small, committed; docs/results/cpu-long/ keeps the first sweep,
 # scored on validation seeds); at the start they are copied back into OUT, so a fresh checkout
 # skips the runs that have finished. A run that was interrupted resumes from its own folder in OUT (by round,
 # epoch or PPO iteration) when OUT is kept.
@@ -19,7 +20,8 @@ DEXVIL=${DEXVIL:-dexvil}
 
 copy_results() {  # copy_results FROM TO: result files, figures and tables, keeping the folder layout
     (cd "$1" && find . \( -name result.json -o -name '*_episodes.json' -o -path './experts/*.json' -o -name '*.png' \
-        -o -name table1.md -o -name summary.md \) -not -path '*/run/*' -print0) | while IFS= read -r -d '' file; do
+        -o -name table1.md -o -name summary.md -o -path './robustness/*.json' -o -name robustness.md \) \
+        -not -path '*/run/*' -print0) | while IFS= read -r -d '' file; do
         mkdir -p "$2/$(dirname "$file")" && cp "$1/$file" "$2/$file"
     done
 }
@@ -32,3 +34,5 @@ sweep fig4 --tasks door hammer --seeds 3
 sweep fig4 --tasks relocate --seeds 3
 sweep fig5 --tasks pen relocate --seeds 3  # its touch runs are fig4's DAgger runs: run it in the same OUT
 sweep table1 --seeds 1  # its vil_camera cells are fig5's runs
+sweep randomized --tasks door pen --seeds 1  # DAgger under every visual shift, and with table_texture held out
+sweep robustness --episodes 50 --workers 1  # the seed-0 students of fig4, fig5 and randomized under every shift

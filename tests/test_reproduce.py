@@ -8,15 +8,18 @@ import pytest
 from dexvil.cli.commands import main
 from dexvil.core.intervals import wilson_interval
 from dexvil.core.protocol import TEST, VALIDATION_FINAL_SEED
+from dexvil.core.shifts import FACTORS
 from dexvil.experiments.plan import (
     BUDGETS,
     PAPER_FIGURES,
     PAPER_TABLE1,
+    RANDOMIZED_HELD_OUT,
     TABLE1_CAMERAS,
     plan,
     read_results,
 )
 from dexvil.experiments.plots import plot_reproduction
+from dexvil.networks.policy import read_run_config
 
 pytest.importorskip("stable_baselines3")
 
@@ -247,7 +250,7 @@ def test_robustness_scores_the_final_students_under_each_shift_and_all_at_once(s
     assert main(argv) == 0
     table = (out / "robustness" / "robustness.md").read_text()
     rows = [line for line in table.splitlines() if line.startswith("| pen |")]
-    assert len(rows) == 3 * 3 + 3, "3 students × (2 factors + all), then touch − no touch per shift"
+    assert len(rows) == 3 * 3 + 3 + 3, "3 students × (2 factors + all), touch − no touch per shift, mean drops"
     assert {row.split(" | ")[1] for row in rows[:9]} == {"bc", "dagger", "no-touch"}
     cell = out / "robustness" / "pen" / "dagger" / "seed0" / "all-hard.json"
     assert [e["seed"] for e in json.loads(cell.read_text())] == [TEST.first]
@@ -262,6 +265,24 @@ def test_robustness_scores_the_final_students_under_each_shift_and_all_at_once(s
     (out / "robustness" / "robustness.md").unlink()
     assert main(["plot", str(out)]) == 0, "drawing the table from the scored cells needs no run folder"
     assert (out / "robustness" / "robustness.md").read_text() == table
+
+
+def test_randomized_students_train_under_shifts_and_join_the_robustness_table(smoke, tmp_path):
+    out = shutil.copytree(smoke, tmp_path / "sweep")
+    assert main(["reproduce", "randomized", "--tasks", "pen", "--seeds", "1", "--budget", "smoke", "--out",
+                 str(out)]) == 0
+    runs = {name: read_run_config(out / "randomized" / "pen" / name / "seed0" / "run") for name in ("all", "held-out")}
+    assert runs["all"].algo_config["randomize"] == ",".join(FACTORS)
+    assert runs["held-out"].algo_config["randomize"] == ",".join(f for f in FACTORS if f != RANDOMIZED_HELD_OUT)
+    assert {run.algo_config["randomize_level"] for run in runs.values()} == {"hard"}
+    assert main(["reproduce", "robustness", "--out", str(out), "--episodes", "1", "--levels", "hard", "--workers", "1",
+                 "--factors", f"fov,{RANDOMIZED_HELD_OUT}"]) == 0
+    table = (out / "robustness" / "robustness.md").read_text()
+    assert f"| pen | held-out | {RANDOMIZED_HELD_OUT} | hard |" in table
+    mean_drop = [line for line in table.splitlines() if line.startswith("| pen | held-out | hard |")]
+    assert len(mean_drop) == 1 and mean_drop[0].split(" | ")[4] == "1", "fov alone: the held-out factor is apart"
+    clean = [line for line in table.splitlines() if line.startswith(("| pen | all | 0", "| pen | all | 1"))]
+    assert len(clean) == 1 and clean[0].endswith("| 2 |"), "beside fig4's DAgger on its 2 test episodes"
 
 
 def test_plans_the_few_demo_protocol():

@@ -257,7 +257,8 @@ COMMANDS = (
     ("plot", "PNGs of a run (learning curve, DAgger rounds), of several runs (their held-out success side by side) "
      "or of a `dexvil reproduce` folder (figures, Table I, summary.md beside the paper), from their JSON files alone",
      PlotOptions, _plot, False),
-    ("reproduce", "the paper's Fig. 4, Fig. 5 or Table I, or the few-demo protocol, as a resumable sweep",
+    ("reproduce", "the paper's Fig. 4, Fig. 5 or Table I, the few-demo protocol, domain-randomised students or the "
+     "robustness table, as a resumable sweep",
      ReproduceOptions, _reproduce, False),
     ("demo", "end to end on a small default: expert, demonstrations, BC, evaluation, video", "dexvil.experiments.demo:DemoConfig",
      _demo, False),

@@ -152,13 +152,14 @@ class ReproduceOptions:
     with the table hidden) × touch, pen's DAgger with its student and rollouts on each view (vil_camera's cells are
     fig5's runs); few-demo: 10 demonstrations per task (3D Diffusion Policy's protocol), BC of the visuomotor,
     diffusion and act policy classes at 84², each scored by its 5 best validation evaluations and by its final
-    checkpoint on the test episodes; robustness: the final students of fig4 and fig5 in --out under every visual
-    shift (run those first)"""
+    checkpoint on the test episodes; randomized: fig4's DAgger with every visual shift drawn in its rollouts at
+    hard (all) and with all but table_texture (held-out); robustness: the final students of fig4, fig5 and
+    randomized in --out under every visual shift (run those first)"""
     out: Path
     """results folder; a rerun skips finished runs"""
     tasks: tuple[str, ...] = field(default=("door", "pen"), metadata={"nargs": "+", "choices_from": TASK_CHOICES,
                                                                        "metavar": "TASK"})
-    """tasks of fig4, fig5 and few-demo: door, hammer, pen, relocate (table1 is pen)"""
+    """tasks of fig4, fig5, few-demo and randomized: door, hammer, pen, relocate (table1 is pen)"""
     seeds: int = 3
     """seeds per run (the paper's 3)"""
     views: tuple[str, ...] = field(default=TABLE1_CAMERAS, metadata={"nargs": "+", "metavar": "VIEW"})

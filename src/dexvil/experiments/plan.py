@@ -11,9 +11,10 @@ from pathlib import Path
 
 from dexvil.core.errors import ConfigError
 from dexvil.core.jsonio import read_json
+from dexvil.core.shifts import FACTORS
 from dexvil.core.tasks import get_task
 
-EXPERIMENTS = ("fig4", "fig5", "table1", "few-demo")
+EXPERIMENTS = ("fig4", "fig5", "table1", "few-demo", "randomized")
 TABLE1_VIEWS = ("view_1", "view_2", "view_3", "view_4", "view_5", "vil_camera")
 """Table I's six pen viewpoints; the sixth is `vil_camera`, the camera of every other experiment."""
 TABLE1_SEE_THROUGH = ("view_3_no_table", "view_5_no_table")
@@ -45,6 +46,12 @@ PAPER_FEW_DEMO = {"hammer": {"Diffusion Policy (RGB)": "48 ± 17", "DP3 (point c
                   "pen": {"Diffusion Policy (RGB)": "25 ± 4", "DP3 (point cloud)": "43 ± 6"}}
 """3D Diffusion Policy (Ze et al., RSS 2024), Table II: success % of 10 demonstrations, mean ± std of 3 seeds,
 each the mean of its 5 best evaluations (relocate is not reported)."""
+RANDOMIZED_HELD_OUT = "table_texture"
+"""The factor the randomized experiment's `held-out` student never sees in training: does randomising colours,
+lights, cameras and clutter carry over to a texture it has not met?"""
+RANDOMIZED_LEVEL = "hard"
+"""How far the randomized experiment's rollouts are shifted: `hard`, whose ranges hold `easy`'s (but for the
+distractor count)."""
 RESULT = "result.json"
 TEST_EPISODES_FILE = "test_episodes.json"
 """Beside a result.json: the final student's per-episode results on the test seeds (`dexvil.core.protocol.TEST`),
@@ -158,7 +165,7 @@ class RunSpec:
     task: str
     name: str
     """dagger | bc | visual-rl (fig4); touch | no-touch (fig5); <view>/touch | <view>/no-touch (table1);
-    <policy class>[/no-augment | /no-touch] (few-demo)."""
+    <policy class>[/no-augment | /no-touch] (few-demo); all | held-out (randomized)."""
     seed: int
 
     def title(self) -> str:
@@ -175,6 +182,14 @@ class RunSpec:
             view, touch = self.name.split("/")
             return view, touch == "touch"
         return "vil_camera", not self.name.endswith("no-touch")
+
+    def randomization(self) -> tuple[str, str]:
+        """(factors, level) the run's DAgger rollouts, round 0's expert data included, are drawn under: none, or
+        a randomized run's (every factor, or all but `RANDOMIZED_HELD_OUT`, at `RANDOMIZED_LEVEL`)."""
+        if self.experiment != "randomized":
+            return "", "easy"
+        factors = [factor for factor in FACTORS if self.name == "all" or factor != RANDOMIZED_HELD_OUT]
+        return ",".join(factors), RANDOMIZED_LEVEL
 
     def few_demo_student(self) -> tuple[str, str, bool]:
         """(policy class, augmentation, touch) of a few-demo run."""
@@ -211,6 +226,8 @@ def plan(experiment: str, tasks: tuple[str, ...], seeds: int, rl_seeds: int | No
         names = ("bc", "dagger", "visual-rl")
     elif experiment == "fig5":
         names = ("touch", "no-touch")
+    elif experiment == "randomized":
+        names = ("all", "held-out")
     elif experiment == "few-demo":
         return [RunSpec(experiment, task, name, seed) for task in tasks
                 for name in (*FEW_DEMO_CLASSES, *FEW_DEMO_ABLATIONS)

@@ -128,7 +128,7 @@ def plot_reproduction(root: Path) -> list[Path]:
     if not results:
         raise MissingFileError(f"{root} has no result.json files: run `dexvil reproduce` first.")
     written = []
-    for experiment in ("fig4", "fig5", "few-demo"):
+    for experiment in ("fig4", "fig5", "few-demo", "randomized"):
         for task in sorted({r["task"] for r in results if r["experiment"] == experiment}):
             runs = [r for r in results if r["experiment"] == experiment and r["task"] == task]
             x = "epoch" if experiment == "few-demo" else "trajectories"

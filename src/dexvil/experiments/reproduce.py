@@ -215,11 +215,13 @@ def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[
     if spec.experiment == "few-demo":
         return _few_demo(spec, budget, root, folder, progress)
     camera, touch = spec.student_view()
+    factors, level = spec.randomization()
     decay = 1.0 if spec.name == "bc" else 0.2  # BC: β = 1 in every round; DAgger: the authors' 1, 0.2, 0.04, ...
     options = DaggerConfig(task=spec.task, rounds=budget.rounds, episodes_per_round=budget.episodes_per_round,
                            epochs_per_round=budget.epochs_per_round,
                            schedule=BetaSchedule(beta0=1.0, decay=decay), size=budget.size,
-                           episode_seed=1000 * spec.seed, variant=budget.expert)
+                           episode_seed=1000 * spec.seed, variant=budget.expert, randomize=factors,
+                           randomize_level=level)
     trainer = TrainConfig(batch_size=budget.batch_size, seed=spec.seed, lr_schedule=budget.lr_schedule,
                           eval_episodes=budget.eval_episodes, eval_workers=budget.workers)
     train_run(compose("dagger", options, PolicyOptions(camera=camera, use_touch=touch), trainer), folder,

@@ -1,10 +1,13 @@
 """`dexvil reproduce robustness`: the final students of a sweep under every visual shift, Colosseum-style.
 
-Each student (Fig. 4's BC and DAgger and Fig. 5's DAgger without touch, training seed 0 of every task) is scored
+Each student (Fig. 4's BC and DAgger, Fig. 5's DAgger without touch and the randomized experiment's DAgger students
+trained under shifts, training seed 0 of every task) is scored
 on the first `episodes` test episodes under each factor alone and under all factors at once, at each level; its
 clean score on the same episodes is the first `episodes` of its test evaluation. The table gives success and the
 drop from clean with a paired interval (the same episodes, only the picture changed), and, per factor, whether
-touch holds success up: DAgger with touch minus DAgger without, paired on the same episodes. Scoring a final
+touch holds success up: DAgger with touch minus DAgger without, paired on the same episodes; then each student's
+mean drop over the factors alone (a randomised student's held-out factor apart) and a randomised student's clean
+success beside Fig. 4's DAgger on the same test episodes. Scoring a final
 student under shift reads the test episodes, as its clean score does; no choice reads either.
 
 OUT/robustness/<task>/<run>/seed0/<factors>-<level>.json holds each cell's per-episode results (a rerun skips
@@ -24,9 +27,10 @@ from dexvil.core.intervals import episode_matrix, paired_difference, wilson_inte
 from dexvil.core.jsonio import read_json, write_json
 from dexvil.core.protocol import TEST
 from dexvil.core.shifts import FACTORS, LEVELS
-from dexvil.experiments.plan import read_results
+from dexvil.experiments.plan import RANDOMIZED_HELD_OUT, read_results
 
-STUDENTS = (("fig4", "bc"), ("fig4", "dagger"), ("fig5", "no-touch"))
+STUDENTS = (("fig4", "bc"), ("fig4", "dagger"), ("fig5", "no-touch"), ("randomized", "all"),
+            ("randomized", "held-out"))
 """The (experiment, run) of the students scored under shift."""
 ALL = "all"
 """Every factor at once."""
@@ -109,10 +113,52 @@ def write_robustness(out: Path, episodes: int | None = None, factors: Sequence[s
     if touch:
         lines += ["", "Does touch hold success up under shift? DAgger with touch minus DAgger without, paired on the "
                   "same episodes:", "", "| task | shift | level | touch − no touch |", "|---|---|---|---|", *touch]
+    lines += _mean_drop_rows(drops, factors, levels) + _clean_rows(out)
     table = out / "robustness" / "robustness.md"
     table.parent.mkdir(parents=True, exist_ok=True)
     table.write_text("\n".join(lines) + "\n")
     return [table, _plot(out / "robustness" / "robustness.png", drops, names, levels)]
+
+
+def _mean_drop_rows(drops: dict, factors: Sequence[str], levels: Sequence[str]) -> list[str]:
+    """Each student's mean drop over the factors alone, per level (a held-out student's unseen factor apart)."""
+    rows = []
+    for task, name in sorted({key[:2] for key in drops}):
+        for level in levels:
+            apart = RANDOMIZED_HELD_OUT if name == "held-out" else None
+            seen = [drops[task, name, factor, level][0] for factor in factors
+                    if (task, name, factor, level) in drops and factor != apart]
+            held = drops.get((task, name, apart, level))
+            unseen = "–" if held is None else f"{held[0]:+.2f} ({held[1]:+.2f} to {held[2]:+.2f})"
+            if seen:
+                rows.append(f"| {task} | {name} | {level} | {np.mean(seen):+.2f} | {len(seen)} | {unseen} |")
+    if not rows:
+        return []
+    return ["", f"Mean drop over the factors scored alone (the randomized held-out student's {RANDOMIZED_HELD_OUT}, "
+            "which its training never drew, apart):", "",
+            "| task | student | level | mean drop | factors | held-out factor's drop |", "|---|---|---|---|---|---|",
+            *rows]
+
+
+def _clean_rows(out: Path) -> list[str]:
+    """A randomised student's clean test success minus Fig. 4's DAgger's (same task and seed), paired on the same
+    test episodes: what the randomisation costs without shifts."""
+    by_key = {(r["task"], r["name"]): r for r in _students(out, scoring=False)}
+    rows = []
+    for (task, name), result in sorted(by_key.items()):
+        plain = by_key.get((task, "dagger"))
+        if result["experiment"] != "randomized" or plain is None:
+            continue
+        a, b = (episode_matrix([r["per_episode"]["test"]]) for r in (result, plain))
+        if a.shape == b.shape:
+            mean, low, high = paired_difference(a, b)
+            rows.append(f"| {task} | {name} | {a.mean():.3f} | {b.mean():.3f} | {mean:+.3f} ({low:+.3f} to {high:+.3f}) "
+                        f"| {a.shape[1]} |")
+    if not rows:
+        return []
+    return ["", "Clean success of the randomised students beside Fig. 4's DAgger (seed 0), paired on the same test "
+            "episodes:", "", "| task | student | randomised | DAgger | difference | episodes |",
+            "|---|---|---|---|---|---|", *rows]
 
 
 def scored_cells(out: Path) -> list[Path]:
