@@ -89,7 +89,8 @@ def write_robustness(out: Path, episodes: int | None = None, factors: Sequence[s
         episodes = len(read_json(next(iter(scored_cells(out))), "delete it to score that cell again"))
     rows, drops = [], {}
     names = [*factors, ALL]
-    for result in _students(out, scoring=False):
+    students = {(r["task"], r["name"]): r for r in _students(out, scoring=False)}
+    for result in students.values():
         clean = result["per_episode"]["test"][:episodes]
         clean_matrix = episode_matrix([clean])
         for level in levels:
@@ -109,11 +110,11 @@ def write_robustness(out: Path, episodes: int | None = None, factors: Sequence[s
              f"{TEST.first}, clean and under each visual shift (`dexvil.core.shifts`), and the drop from clean with its "
              "paired 95% interval (the same episodes; Wilson for the shifted success).", "",
              "| task | student | shift | level | clean | shifted | drop |", "|---|---|---|---|---|---|---|", *rows]
-    touch = _touch_rows(out, episodes, names, levels)
+    touch = _touch_rows(out, students, names, levels)
     if touch:
         lines += ["", "Does touch hold success up under shift? DAgger with touch minus DAgger without, paired on the "
                   "same episodes:", "", "| task | shift | level | touch − no touch |", "|---|---|---|---|", *touch]
-    lines += _mean_drop_rows(drops, factors, levels) + _clean_rows(out)
+    lines += _mean_drop_rows(drops, factors, levels) + _clean_rows(students)
     table = out / "robustness" / "robustness.md"
     table.parent.mkdir(parents=True, exist_ok=True)
     table.write_text("\n".join(lines) + "\n")
@@ -140,10 +141,9 @@ def _mean_drop_rows(drops: dict, factors: Sequence[str], levels: Sequence[str]) 
             *rows]
 
 
-def _clean_rows(out: Path) -> list[str]:
+def _clean_rows(by_key: dict[tuple[str, str], dict]) -> list[str]:
     """A randomised student's clean test success minus Fig. 4's DAgger's (same task and seed), paired on the same
-    test episodes: what the randomisation costs without shifts."""
-    by_key = {(r["task"], r["name"]): r for r in _students(out, scoring=False)}
+    test episodes: what the randomisation costs without shifts (`by_key`: the students by task and run name)."""
     rows = []
     for (task, name), result in sorted(by_key.items()):
         plain = by_key.get((task, "dagger"))
@@ -166,9 +166,9 @@ def scored_cells(out: Path) -> list[Path]:
     return sorted((Path(out) / "robustness").glob("*/*/seed*/*-*.json"))
 
 
-def _touch_rows(out: Path, episodes: int, names: Sequence[str], levels: Sequence[str]) -> list[str]:
+def _touch_rows(out: Path, by_key: dict[tuple[str, str], dict], names: Sequence[str],
+                levels: Sequence[str]) -> list[str]:
     rows = []
-    by_key = {(r["task"], r["name"]): r for r in _students(out, scoring=False)}
     for task in sorted({task for task, _ in by_key}):
         touch, no_touch = by_key.get((task, "dagger")), by_key.get((task, "no-touch"))
         if not (touch and no_touch):
