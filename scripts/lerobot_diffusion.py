@@ -1,22 +1,28 @@
-"""LeRobot's own DiffusionPolicy on dexvil's few demonstrations, scored by dexvil's evaluation on the test seeds.
+"""LeRobot's own DiffusionPolicy on the few-demo sweep's demonstrations, scored by dexvil as its students are.
 
-    python scripts/lerobot_diffusion.py --task door --demos FEW/few-demo/door/demos/seed0.hdf5 \
-        --out FEW/lerobot-diffusion/door/seed0 [--steps 9600] [--batch-size 64] [--episodes 200] [--workers 2]
+    python scripts/lerobot_diffusion.py --task door --sweep FEW [--down-dims 64,128,256] [--workers 2]
 
-Runs in the side venv `scripts/lerobot_diffusion.sh` builds (LeRobot's current release with dexvil beside it),
-resumably, in three steps: `dexvil dataset export --format lerobot` of the demonstrations (OUT/dataset), LeRobot's
-own training script `lerobot-train` (OUT/train; resumed from its last checkpoint when rerun), then the final
-checkpoint rolled out by `dexvil.jobs.evaluate.evaluate_policy` on the test episodes of dexvil's protocol
-(`dexvil.core.protocol.TEST`), the seeds every few-demo student is scored on. OUT/result.json holds the success
-with its Wilson interval, the training wall time (summed over resumed runs) and the settings; the per-episode
-results go to OUT/test_episodes.json, so a paired difference against a dexvil student on the same episodes can be
-taken. The policy sees what LeRobot's dataset gives it: the newest `vil_camera` frame and `observation.state`
-(proprioception); LeRobot's diffusion policy has no input for `observation.touch`.
+Runs in the side venv `scripts/lerobot_diffusion.sh` builds (LeRobot's current release with dexvil beside it), as
+a run of the few-demo sweep in FEW (`dexvil reproduce few-demo --out FEW`), resumably:
+
+1. seed 0's 10 demonstrations (FEW/few-demo/TASK/demos/seed0.hdf5, collected as the sweep collects them when
+   missing), exported with `dexvil dataset export --format lerobot`;
+2. LeRobot's own training script `lerobot-train` for the gradient steps of the sweep's `cpu` budget (its epochs
+   over these demonstrations at its batch size), a checkpoint wherever the sweep's runs are evaluated, resumed
+   from the last checkpoint when rerun;
+3. every checkpoint rolled out by dexvil's evaluation on the validation episodes the sweep's runs are evaluated
+   on (the curve, and the protocol's number: the mean of the 5 best), the last one on the sweep's test episodes
+   beside the expert on the same episodes.
+
+It writes FEW/few-demo/TASK/lerobot-diffusion/seed0/result.json and test_episodes.json in the sweep's own format,
+so `dexvil plot FEW` puts it in the few-demo table and figure, and a paired difference against a dexvil student
+on the same test episodes can be taken; LeRobot's files stay in its run/ folder. The policy sees the newest
+`vil_camera` frame and `observation.state` (proprioception): LeRobot's diffusion policy has no input for touch.
 
 LeRobot's defaults are kept but for what this comparison fixes: no ImageNet weights (no download; Chi et al.
-train the ResNet-18 from scratch with group norm, as here), a 16-step chunk executed 8 steps at a time and a
-76² random crop of the 84² frames (Chi et al.'s robomimic image setting, and dexvil's chunk), DDIM with 10 steps
-to act, and the U-Net's channels (`--down-dims`), all as dexvil's diffusion policy has them, so that the two differ
+train the ResNet-18 from scratch with group norm, as here), a 16-step chunk executed 8 steps at a time, a random
+crop 8 pixels smaller than the frames (76² of 84²: Chi et al.'s robomimic image setting), DDIM with 10 steps to
+act, and the U-Net's channels (`--down-dims`), all as dexvil's diffusion policy has them, so that the two differ
 in their encoders (LeRobot: a ResNet-18 per camera with spatial softmax; dexvil: the paper's small CNN) and
 training recipes; LeRobot's own U-Net (512, 1024, 2048: 266 M parameters in all) is too slow to train on a CPU
 (the step times measured are in docs/training.md).
@@ -25,19 +31,25 @@ training recipes; LeRobot's own U-Net (512, 1024, 2048: 266 M parameters in all)
 from __future__ import annotations
 
 import argparse
-import json
+import math
 import os
 import signal
 import subprocess
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from dexvil.core.config import EnvConfig
-from dexvil.core.protocol import TEST
+from dexvil.core.config import EnvConfig, TrainConfig
+from dexvil.core.jsonio import read_json, write_json
+from dexvil.core.protocol import TEST, seed_ranges
+from dexvil.core.provenance import source_commit
+from dexvil.data.hdf5 import episode_lengths, open_hdf5
+from dexvil.experiments.plan import BUDGETS, LEROBOT_REFERENCE, RESULT, TEST_EPISODES_FILE, FewDemo
+from dexvil.experiments.reproduce import best_of, collect_few_demos, episode_record, expert_episodes
 from dexvil.export.lerobot import export_lerobot
 from dexvil.jobs.evaluate import evaluate_policy
 
@@ -81,78 +93,113 @@ class LeRobotStudent:
         return postprocess(action)[0].numpy()
 
 
-def train(dataset: Path, out: Path, clock: Path, args: argparse.Namespace) -> float:
-    """LeRobot's training script to `args.steps` steps (resumed from its last checkpoint); returns its training
-    wall time in seconds, summed in `clock` over every call (an interrupted one too)."""
-    seconds = json.loads(clock.read_text()) if clock.is_file() else 0.0
+def train(dataset: Path, run: Path, task: str, settings: FewDemo, steps: int, save_every: int,
+          down_dims: str) -> dict:
+    """LeRobot's training script to `steps` steps (resumed from its last checkpoint). Returns run/clock.json: the
+    training wall time summed over calls (a killed one too) and the time at which each checkpoint was written."""
+    out, clock_file = run / "train", run / "clock.json"
+    clock = read_json(clock_file, "delete it to time the training anew") if clock_file.is_file() else \
+        {"seconds": 0.0, "checkpoints": {}, "done": False}
+    if clock["done"]:
+        return clock
     last = out / "checkpoints" / "last" / "pretrained_model"
-    if (out / "done").is_file():
-        return seconds
     if last.is_dir():
-        command = ["lerobot-train", f"--config_path={last / 'train_config.json'}", "--resume=true"]
+        command = [f"--config_path={last / 'train_config.json'}", "--resume=true"]
     else:
-        command = ["lerobot-train", f"--dataset.repo_id=dexvil/{args.task}", f"--dataset.root={dataset}",
-                   "--policy.type=diffusion", "--policy.device=cpu", "--policy.push_to_hub=false",
-                   "--policy.pretrained_backbone_weights=null", "--policy.use_group_norm=true",
-                   "--policy.horizon=16", "--policy.n_action_steps=8", "--policy.crop_shape=[76,76]",
-                   "--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10",
-                   f"--policy.down_dims=[{args.down_dims}]", f"--steps={args.steps}",
-                   f"--batch_size={args.batch_size}", f"--seed={args.seed}", "--num_workers=1",
-                   f"--save_freq={args.save_every}", "--log_freq=50", "--wandb.enable=false", f"--output_dir={out}"]
-    start = time.perf_counter()
+        command = [f"--dataset.repo_id=dexvil/{task}", f"--dataset.root={dataset}", "--policy.type=diffusion",
+                   "--policy.device=cpu", "--policy.push_to_hub=false", "--policy.pretrained_backbone_weights=null",
+                   "--policy.use_group_norm=true", "--policy.horizon=16", "--policy.n_action_steps=8",
+                   f"--policy.crop_shape=[{settings.size - 8},{settings.size - 8}]",
+                   "--policy.noise_scheduler_type=DDIM",
+                   "--policy.num_inference_steps=10", f"--policy.down_dims=[{down_dims}]", f"--steps={steps}",
+                   f"--batch_size={settings.batch_size}", "--seed=0", "--num_workers=1", f"--save_freq={save_every}",
+                   "--log_freq=50", "--wandb.enable=false", f"--output_dir={out}"]
+    start, started = time.perf_counter(), time.time()
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # so that the clock below counts a killed run too
     try:
-        subprocess.run([str(Path(sys.executable).parent / command[0]), *command[1:]], check=True)
+        subprocess.run([str(Path(sys.executable).parent / "lerobot-train"), *command], check=True)
+        clock["done"] = True
     finally:
-        seconds += time.perf_counter() - start
-        clock.write_text(json.dumps(seconds))
-    (out / "done").write_text("")
-    return seconds
+        for checkpoint in _checkpoints(out):
+            written = (checkpoint / "model.safetensors").stat().st_mtime
+            if checkpoint.parent.name not in clock["checkpoints"] and written >= started:
+                clock["checkpoints"][checkpoint.parent.name] = clock["seconds"] + written - started
+        clock["seconds"] += time.perf_counter() - start
+        write_json(clock_file, clock)
+    return clock
+
+
+def _checkpoints(out: Path) -> list[Path]:
+    """The pretrained_model folders of LeRobot's numbered checkpoints, in step order."""
+    return sorted(path / "pretrained_model" for path in (out / "checkpoints").glob("[0-9]*"))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", required=True)
-    parser.add_argument("--demos", type=Path, required=True, help="dexvil HDF5 of the demonstrations (84², vil_camera)")
-    parser.add_argument("--out", type=Path, required=True)
-    parser.add_argument("--steps", type=int, default=9600, help="gradient steps (default: dexvil's few-demo run's, "
-                        "300 epochs of 10 demonstrations at batch 64)")
-    parser.add_argument("--batch-size", type=int, default=64)
+    parser.add_argument("--sweep", type=Path, required=True, help="the few-demo sweep's --out")
+    parser.add_argument("--budget", default="cpu", choices=sorted(BUDGETS),
+                        help="the few-demo budget whose demonstrations, steps, evaluations and test episodes to take")
     parser.add_argument("--down-dims", default="64,128,256",
                         help="the U-Net's channels (default: dexvil's diffusion policy's; LeRobot's: 512,1024,2048)")
-    parser.add_argument("--save-every", type=int, default=500, help="steps between checkpoints (resume points)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--episodes", type=int, default=200, help="test episodes from the protocol's first test seed")
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", type=int, default=2, help="rollout processes")
     args = parser.parse_args()
     os.environ.update(HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", WANDB_MODE="disabled")
-    os.environ.setdefault("HF_HOME", str(args.out / "hf"))
-    if (args.out / "result.json").is_file():
-        print(f"{args.out / 'result.json'} is there already: delete it to score the checkpoint again.")
+    budget, folder = BUDGETS[args.budget], args.sweep / "few-demo" / args.task / LEROBOT_REFERENCE / "seed0"
+    settings, run = budget.few_demo, folder / "run"
+    if (folder / RESULT).is_file():
+        print(f"{folder / RESULT} is there already: delete it to score the run again.")
         return
-    args.out.mkdir(parents=True, exist_ok=True)
-    dataset = args.out / "dataset"
-    if not dataset.is_dir():
-        export_lerobot(args.demos, dataset, cameras=(CAMERA,), progress=False)
-    seconds = train(dataset, args.out / "train", args.out / "train_seconds.json", args)
-    env = EnvConfig(task=args.task, camera=CAMERA, size=84, frames=1)
-    checkpoint = args.out / "train" / "checkpoints" / "last" / "pretrained_model"
-    summary, results = evaluate_policy(env, LeRobotStudent(checkpoint), args.episodes, seed=TEST.first,
-                                       workers=args.workers)
+    os.environ.setdefault("HF_HOME", str(run / "hf"))
+    demos = collect_few_demos(args.task, 0, budget, args.sweep)
+    with open_hdf5(demos) as file:
+        per_epoch = math.ceil(sum(episode_lengths(file, "all")) / settings.batch_size)  # as dexvil's loop counts them
+    if not (run / "dataset").is_dir():
+        export_lerobot(demos, run / "dataset", cameras=(CAMERA,), progress=False)
+    clock = train(run / "dataset", run, args.task, settings, settings.epochs * per_epoch,
+                  settings.eval_every * per_epoch, args.down_dims)
+
+    env = EnvConfig(task=args.task, camera=CAMERA, size=settings.size, frames=1)
+    curve_file, eval_seed = run / "curve.json", TrainConfig().eval_seed
+    curve = read_json(curve_file, "delete it to evaluate the checkpoints again") if curve_file.is_file() else []
+    for checkpoint in _checkpoints(run / "train")[len(curve):]:
+        summary, _ = evaluate_policy(env, LeRobotStudent(checkpoint), settings.eval_episodes, seed=eval_seed,
+                                     workers=args.workers, progress=False)
+        steps = int(checkpoint.parent.name)
+        evaluating = sum(point["eval_seconds"] for point in curve) + summary.episodes * summary.seconds_per_episode
+        curve.append({"epoch": round(steps / per_epoch, 2), "steps": steps, "trajectories": settings.demos,
+                      "wall_seconds": clock["checkpoints"][checkpoint.parent.name] + evaluating,
+                      "success_rate": summary.success_rate, "eval_episodes": summary.episodes,
+                      "eval_seconds": summary.episodes * summary.seconds_per_episode})
+        write_json(curve_file, curve)
+        print(f"{args.task} {LEROBOT_REFERENCE} step {steps}: {summary.success_rate:.2f} of {summary.episodes} "
+              "validation episodes", flush=True)
+
+    summary, results = evaluate_policy(env, LeRobotStudent(_checkpoints(run / "train")[-1]), settings.test_episodes,
+                                       seed=TEST.first, workers=args.workers)
+    expert = expert_episodes(args.task, budget, args.sweep, TEST.first, settings.test_episodes, progress=False)
+    episodes = [{**episode_record(asdict(r)), "expert_success": x["success"]}
+                for r, x in zip(results, expert, strict=True)]
+    write_json(folder / TEST_EPISODES_FILE, episodes, indent=1)
     from importlib.metadata import version
 
-    episodes = [{"seed": r.seed, "success": r.success, "goal_achieved_steps": r.goal_achieved_steps,
-                 "steps": r.length} for r in results]
-    (args.out / "test_episodes.json").write_text(json.dumps(episodes, indent=1))
-    result = {"task": args.task, "name": "lerobot-diffusion", "seed": args.seed, "lerobot": version("lerobot"),
-              "demos": str(args.demos), "steps": args.steps, "batch_size": args.batch_size,
-              "down_dims": [int(d) for d in args.down_dims.split(",")], "train_seconds": seconds,
+    result = {"experiment": "few-demo", "task": args.task, "name": LEROBOT_REFERENCE, "seed": 0,
+              "budget": args.budget,
+              "settings": {**asdict(budget), "lerobot": version("lerobot"),
+                           "down_dims": [int(d) for d in args.down_dims.split(",")],
+                           "eval_episodes": settings.eval_episodes},
+              "curve": curve, "success_rate": curve[-1]["success_rate"], "wall_seconds": curve[-1]["wall_seconds"],
+              "run_folder": str(run.relative_to(args.sweep)), "size": settings.size, "expert": budget.expert,
+              "best5_validation": best_of(curve),
               "test": {"success_rate": summary.success_rate, "success_ci95": list(summary.success_ci95),
-                       "episodes": summary.episodes, "seeds": [TEST.first, TEST.first + args.episodes - 1]}}
-    (args.out / "result.json").write_text(json.dumps(result, indent=1))
-    print(f"{args.task}: LeRobot DiffusionPolicy, {args.steps} steps in {seconds / 60:.0f} min of training: "
-          f"{summary.success_rate:.3f} ({summary.success_ci95[0]:.3f}-{summary.success_ci95[1]:.3f}) "
-          f"on {summary.episodes} test episodes")
+                       "episodes": summary.episodes, "seeds": [TEST.first, TEST.first + summary.episodes - 1],
+                       "expert_success_rate": sum(e["expert_success"] for e in episodes) / len(episodes)},
+              "provenance": {**source_commit(), "seed_ranges": seed_ranges(),
+                             "command": f"bash scripts/lerobot_diffusion.sh {args.task} OUT --budget {args.budget}"}}
+    write_json(folder / RESULT, result, indent=1)
+    print(f"{args.task}: LeRobot DiffusionPolicy, {curve[-1]['steps']} steps in {clock['seconds'] / 60:.0f} min of "
+          f"training: {summary.success_rate:.3f} ({summary.success_ci95[0]:.3f}-{summary.success_ci95[1]:.3f}) on "
+          f"{summary.episodes} test episodes; the protocol's number {result['best5_validation']:.2f}")
 
 
 if __name__ == "__main__":

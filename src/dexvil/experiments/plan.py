@@ -41,6 +41,9 @@ FEW_DEMO_CLASSES = ("visuomotor", "diffusion", "act")
 """The few-demo experiment's policy classes, each with shift augmentation and touch, at every seed."""
 FEW_DEMO_ABLATIONS = ("visuomotor/no-augment", "visuomotor/no-touch", "diffusion/no-touch", "act/no-touch")
 """Its runs at seed 0 only: the paper's network without augmentation, and each class without touch."""
+LEROBOT_REFERENCE = "lerobot-diffusion"
+"""The few-demo run of LeRobot's own DiffusionPolicy (scripts/lerobot_diffusion.sh, in a side venv), the reference a
+user would pick instead: its row sits beside dexvil's classes in the sweep's table."""
 PAPER_FEW_DEMO = {"hammer": {"Diffusion Policy (RGB)": "48 ± 17", "DP3 (point cloud)": "100 ± 0"},
                   "door": {"Diffusion Policy (RGB)": "50 ± 5", "DP3 (point cloud)": "62 ± 4"},
                   "pen": {"Diffusion Policy (RGB)": "25 ± 4", "DP3 (point cloud)": "43 ± 6"}}

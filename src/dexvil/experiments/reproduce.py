@@ -63,7 +63,7 @@ def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, 
     todo = [spec for spec in runs if not (spec.folder(out) / RESULT).is_file()]
     if experiment == "few-demo":  # once per task and seed, before the runs, which may go in parallel
         for spec in {(spec.task, spec.seed): spec for spec in todo}.values():
-            _collect_few_demos(spec, budget_for(spec, budget), Path(out))
+            collect_few_demos(spec.task, spec.seed, budget_for(spec, budget), Path(out))
     on_ray = executor == "ray"
     runner = get_executor(executor, workers=max(1, len(todo)) if on_ray else 1,
                           resources=Resources(cpus=BUDGETS[budget].workers, gpus=gpus_per_run))
@@ -109,8 +109,7 @@ def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) 
               "run_folder": str(spec.run_folder(out).relative_to(out)), "size": task_settings.size,
               "expert": task_settings.expert}
     if spec.experiment == "few-demo":
-        best = sorted((point["success_rate"] for point in curve), reverse=True)[:BEST_OF]
-        result["best5_validation"] = sum(best) / len(best)
+        result["best5_validation"] = best_of(curve)
     if task_settings.test_episodes:
         result["test"] = _test_evaluation(spec, task_settings, out, progress)
     if task_settings.validation_final_episodes:
@@ -124,6 +123,12 @@ def run_and_save(spec: RunSpec, budget: str, out: Path, progress: bool = False) 
 
 BEST_OF = 5
 """The few-demo protocol's number: the mean of a run's 5 best evaluations (here on validation seeds)."""
+
+
+def best_of(curve: list[dict]) -> float:
+    """The few-demo protocol's number of a run from its curve: the mean of its `BEST_OF` best evaluations."""
+    best = sorted((point["success_rate"] for point in curve), reverse=True)[:BEST_OF]
+    return sum(best) / len(best)
 
 
 def budget_for(spec: RunSpec, budget: str) -> Budget:
@@ -158,8 +163,8 @@ def _test_evaluation(spec: RunSpec, budget: Budget, out: Path, progress: bool) -
     """The run's final student on the budget's test episodes (`dexvil.core.protocol.TEST`), scored once, beside the
     expert on the same episodes; the per-episode results go beside result.json (TEST_EPISODES_FILE)."""
     report = _evaluate_final(spec, budget, out, TEST.first, budget.test_episodes, progress)
-    expert = _expert_episodes(spec.task, budget, out, TEST.first, budget.test_episodes, progress)
-    episodes = [{**_episode(e), "expert_success": x["success"]} for e, x in zip(report["per_episode"], expert,
+    expert = expert_episodes(spec.task, budget, out, TEST.first, budget.test_episodes, progress)
+    episodes = [{**episode_record(e), "expert_success": x["success"]} for e, x in zip(report["per_episode"], expert,
                                                                                 strict=True)]
     write_json(spec.folder(out) / TEST_EPISODES_FILE, episodes, indent=1)
     expert_rate = sum(e["expert_success"] for e in episodes) / len(episodes)
@@ -170,7 +175,8 @@ def _validation_evaluation(spec: RunSpec, budget: Budget, out: Path, progress: b
     """The run's final student on the validation episodes from VALIDATION_FINAL_SEED too, so that the same student
     on both sets shows what the choice of episodes does (VALIDATION_EPISODES_FILE)."""
     report = _evaluate_final(spec, budget, out, VALIDATION_FINAL_SEED, budget.validation_final_episodes, progress)
-    write_json(spec.folder(out) / VALIDATION_EPISODES_FILE, [_episode(e) for e in report["per_episode"]], indent=1)
+    write_json(spec.folder(out) / VALIDATION_EPISODES_FILE, [episode_record(e) for e in report["per_episode"]],
+               indent=1)
     return _summary(report)
 
 
@@ -181,7 +187,7 @@ def _evaluate_final(spec: RunSpec, budget: Budget, out: Path, seed: int, episode
                         reuse=True)
 
 
-def _expert_episodes(task: str, budget: Budget, out: Path, seed: int, episodes: int, progress: bool) -> list[dict]:
+def expert_episodes(task: str, budget: Budget, out: Path, seed: int, episodes: int, progress: bool) -> list[dict]:
     """The budget's expert on episodes seed … seed+episodes-1 of `task`, rolled out once per sweep folder
     (OUT/experts/<task>/<variant>/seed<seed>_n<episodes>.json)."""
     from dexvil.jobs.evaluate import evaluate_expert
@@ -190,11 +196,11 @@ def _expert_episodes(task: str, budget: Budget, out: Path, seed: int, episodes: 
     if not path.is_file():
         _, results = evaluate_expert(task, budget.expert, episodes, seed=seed, workers=budget.workers,
                                      progress=progress)
-        write_json(path, [_episode(asdict(r)) for r in results], indent=1)
+        write_json(path, [episode_record(asdict(r)) for r in results], indent=1)
     return read_json(path, "delete it to roll the expert out again")
 
 
-def _episode(result: dict) -> dict:
+def episode_record(result: dict) -> dict:
     """An episode's record in a per-episode file, from an `EpisodeResult` as a dict."""
     return {"seed": result["seed"], "success": result["success"], "goal_achieved_steps": result["goal_achieved_steps"],
             "steps": result["length"]}
@@ -257,7 +263,7 @@ def _few_demo(spec: RunSpec, budget: Budget, root: Path, folder: Path, progress:
     """BC of one policy class on the seed's few demonstrations (every one trained on, none held out), evaluated on
     validation seeds every `eval_every` epochs."""
     settings = budget.few_demo
-    demos = _few_demos_path(spec, root)
+    demos = few_demos_path(spec.task, spec.seed, root)
     if not demos.is_file():
         raise ConfigError(f"{demos} holds no demonstrations yet: `reproduce` collects them before the runs "
                           f"(`dexvil reproduce few-demo --tasks {spec.task} …`).")
@@ -278,18 +284,19 @@ def _few_demo(spec: RunSpec, budget: Budget, root: Path, folder: Path, progress:
     return curve
 
 
-def _few_demos_path(spec: RunSpec, root: Path) -> Path:
-    """Where the seed's demonstrations of the task are, which all its policy classes learn from."""
-    return Path(root) / spec.experiment / spec.task / "demos" / f"seed{spec.seed}.hdf5"
+def few_demos_path(task: str, seed: int, root: Path) -> Path:
+    """Where a few-demo seed's demonstrations of `task` are, which all its policy classes learn from."""
+    return Path(root) / "few-demo" / task / "demos" / f"seed{seed}.hdf5"
 
 
-def _collect_few_demos(spec: RunSpec, budget: Budget, root: Path) -> None:
-    """The seed's demonstrations (seeds 1000·k + i of the training range), collected or completed."""
+def collect_few_demos(task: str, seed: int, budget: Budget, root: Path) -> Path:
+    """A few-demo seed's demonstrations (seeds 1000·seed + i of the training range), collected or completed."""
     from dexvil.jobs.collect import CollectConfig, collect
 
-    collect(CollectConfig(task=spec.task, episodes=budget.few_demo.demos, out=_few_demos_path(spec, root),
-                          size=budget.few_demo.size, seed=1000 * spec.seed, variant=budget.expert,
-                          workers=budget.workers), progress=False)
+    path = few_demos_path(task, seed, root)
+    collect(CollectConfig(task=task, episodes=budget.few_demo.demos, out=path, size=budget.few_demo.size,
+                          seed=1000 * seed, variant=budget.expert, workers=budget.workers), progress=False)
+    return path
 
 
 _SECONDS_PER_ITERATION = 50

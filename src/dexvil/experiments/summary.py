@@ -18,6 +18,7 @@ from dexvil.experiments.plan import (
     EXPERIMENTS,
     FEW_DEMO_ABLATIONS,
     FEW_DEMO_CLASSES,
+    LEROBOT_REFERENCE,
     PAPER_FEW_DEMO,
     PAPER_FIGURES,
     PAPER_TABLE1,
@@ -144,9 +145,12 @@ def few_demo_table(results: Sequence[dict]) -> list[str]:
         return []
     order = (*FEW_DEMO_CLASSES, *FEW_DEMO_ABLATIONS)
     sizes = _joined(f"{r['size']}²" for key in runs for r in runs[key])
+    reference = (f" {LEROBOT_REFERENCE}: LeRobot's own DiffusionPolicy (scripts/lerobot_diffusion.sh) on the same "
+                 "demonstrations, from RGB and proprioception (it has no input for touch), scored the same way."
+                 if any(name == LEROBOT_REFERENCE for _, name in runs) else "")
     lines = ["", "10 demonstrations per task (3D Diffusion Policy's protocol, its Table II in %); every dexvil run "
-             f"learns from RGB ({sizes}), proprioception and touch, with shift augmentation unless named.", "",
-             FEW_DEMO_HEADER, "|---" * FEW_DEMO_HEADER.count(" | ") + "|---|"]
+             f"learns from RGB ({sizes}), proprioception and touch, with shift augmentation unless named.{reference}",
+             "", FEW_DEMO_HEADER, "|---" * FEW_DEMO_HEADER.count(" | ") + "|---|"]
     for task, name in sorted(runs, key=lambda key: (key[0], order.index(key[1]) if key[1] in order else 99)):
         seeds = sorted(runs[task, name], key=lambda r: r["seed"])
         protocol = np.array([r["best5_validation"] for r in seeds])
