@@ -11,6 +11,7 @@ from dexvil.core.protocol import TEST, VALIDATION_FINAL_SEED
 from dexvil.core.shifts import FACTORS
 from dexvil.experiments.plan import (
     BUDGETS,
+    LEROBOT_REFERENCE,
     PAPER_FIGURES,
     PAPER_TABLE1,
     RANDOMIZED_HELD_OUT,
@@ -19,6 +20,7 @@ from dexvil.experiments.plan import (
     read_results,
 )
 from dexvil.experiments.plots import plot_reproduction
+from dexvil.experiments.summary import few_demo_table
 from dexvil.networks.policy import read_run_config
 
 pytest.importorskip("stable_baselines3")
@@ -293,6 +295,26 @@ def test_plans_the_few_demo_protocol():
         ["visuomotor", "diffusion", "act", "visuomotor/no-augment", "visuomotor/no-touch", "diffusion/no-touch",
          "act/no-touch"])
     assert [r.few_demo_student() for r in runs[:1]] == [("visuomotor", "shift", True)]
+
+
+def _few_demo_result(name: str, successes: list[bool]) -> dict:
+    """A few-demo result as the sweep (or scripts/lerobot_diffusion.py) writes it, with its test episodes."""
+    episodes = [{"seed": TEST.first + i, "success": s, "expert_success": True} for i, s in enumerate(successes)]
+    return {"experiment": "few-demo", "task": "door", "name": name, "seed": 0, "size": 84, "best5_validation": 0.5,
+            "curve": [{"epoch": 300, "steps": 9600, "success_rate": 0.5}], "wall_seconds": 3600.0,
+            "test": {"success_rate": sum(successes) / len(successes), "expert_success_rate": 1.0},
+            "per_episode": {"test": episodes}}
+
+
+def test_the_few_demo_table_sets_lerobots_run_after_dexvils_classes_and_names_it():
+    dexvil_only = few_demo_table([_few_demo_result("diffusion", [True, False])])
+    assert not any(LEROBOT_REFERENCE in line for line in dexvil_only)
+    lines = few_demo_table([_few_demo_result(LEROBOT_REFERENCE, [False, False]),
+                            _few_demo_result("diffusion", [True, False])])
+    rows = [line for line in lines if line.startswith("| door |")]
+    assert [row.split(" | ")[1] for row in rows] == ["diffusion", LEROBOT_REFERENCE]
+    assert "**0.000** (0.000-0.658; 2 episodes" in rows[1], "its test episodes, Wilson for one seed"
+    assert "LeRobot's own DiffusionPolicy" in lines[1] and "no input for touch" in lines[1]
 
 
 def test_few_demo_smoke_trains_every_class_on_the_same_demonstrations(tmp_path, capsys):
