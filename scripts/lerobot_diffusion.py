@@ -38,6 +38,7 @@ import subprocess
 import sys
 import time
 from dataclasses import asdict
+from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
@@ -120,10 +121,9 @@ def train(dataset: Path, run: Path, task: str, settings: FewDemo, steps: int, sa
         subprocess.run([str(Path(sys.executable).parent / "lerobot-train"), *command], check=True)
         clock["done"] = True
     finally:
-        for checkpoint in _checkpoints(out):
+        for checkpoint in _checkpoints(out):  # one written by a run killed with no time to count: its start's time
             written = (checkpoint / "model.safetensors").stat().st_mtime
-            if checkpoint.parent.name not in clock["checkpoints"] and written >= started:
-                clock["checkpoints"][checkpoint.parent.name] = clock["seconds"] + written - started
+            clock["checkpoints"].setdefault(checkpoint.parent.name, clock["seconds"] + max(0.0, written - started))
         clock["seconds"] += time.perf_counter() - start
         write_json(clock_file, clock)
     return clock
@@ -181,8 +181,6 @@ def main() -> None:
     episodes = [{**episode_record(asdict(r)), "expert_success": x["success"]}
                 for r, x in zip(results, expert, strict=True)]
     write_json(folder / TEST_EPISODES_FILE, episodes, indent=1)
-    from importlib.metadata import version
-
     result = {"experiment": "few-demo", "task": args.task, "name": LEROBOT_REFERENCE, "seed": 0,
               "budget": args.budget,
               "settings": {**asdict(budget), "lerobot": version("lerobot"),
