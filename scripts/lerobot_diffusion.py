@@ -49,8 +49,8 @@ from dexvil.core.jsonio import read_json, write_json
 from dexvil.core.protocol import TEST, seed_ranges
 from dexvil.core.provenance import source_commit
 from dexvil.data.hdf5 import episode_lengths, open_hdf5
-from dexvil.experiments.plan import BUDGETS, LEROBOT_REFERENCE, RESULT, TEST_EPISODES_FILE, FewDemo
-from dexvil.experiments.reproduce import best_of, collect_few_demos, episode_record, expert_episodes
+from dexvil.experiments.plan import BUDGETS, LEROBOT_REFERENCE, RESULT, FewDemo
+from dexvil.experiments.reproduce import best_of, collect_few_demos, write_test_episodes
 from dexvil.export.lerobot import export_lerobot
 from dexvil.jobs.evaluate import evaluate_policy
 
@@ -177,10 +177,7 @@ def main() -> None:
 
     summary, results = evaluate_policy(env, LeRobotStudent(_checkpoints(run / "train")[-1]), settings.test_episodes,
                                        seed=TEST.first, workers=args.workers)
-    expert = expert_episodes(args.task, budget, args.sweep, TEST.first, settings.test_episodes, progress=False)
-    episodes = [{**episode_record(asdict(r)), "expert_success": x["success"]}
-                for r, x in zip(results, expert, strict=True)]
-    write_json(folder / TEST_EPISODES_FILE, episodes, indent=1)
+    expert_rate = write_test_episodes(folder, args.task, budget, args.sweep, [asdict(r) for r in results])
     result = {"experiment": "few-demo", "task": args.task, "name": LEROBOT_REFERENCE, "seed": 0,
               "budget": args.budget,
               "settings": {**asdict(budget), "lerobot": version("lerobot"),
@@ -191,7 +188,7 @@ def main() -> None:
               "best5_validation": best_of(curve),
               "test": {"success_rate": summary.success_rate, "success_ci95": list(summary.success_ci95),
                        "episodes": summary.episodes, "seeds": [TEST.first, TEST.first + summary.episodes - 1],
-                       "expert_success_rate": sum(e["expert_success"] for e in episodes) / len(episodes)},
+                       "expert_success_rate": expert_rate},
               "provenance": {**source_commit(), "seed_ranges": seed_ranges(),
                              "command": f"bash scripts/lerobot_diffusion.sh {args.task} OUT --budget {args.budget}"}}
     write_json(folder / RESULT, result, indent=1)

@@ -163,20 +163,26 @@ def _test_evaluation(spec: RunSpec, budget: Budget, out: Path, progress: bool) -
     """The run's final student on the budget's test episodes (`dexvil.core.protocol.TEST`), scored once, beside the
     expert on the same episodes; the per-episode results go beside result.json (TEST_EPISODES_FILE)."""
     report = _evaluate_final(spec, budget, out, TEST.first, budget.test_episodes, progress)
-    expert = expert_episodes(spec.task, budget, out, TEST.first, budget.test_episodes, progress)
-    episodes = [{**episode_record(e), "expert_success": x["success"]} for e, x in zip(report["per_episode"], expert,
-                                                                                strict=True)]
-    write_json(spec.folder(out) / TEST_EPISODES_FILE, episodes, indent=1)
-    expert_rate = sum(e["expert_success"] for e in episodes) / len(episodes)
+    expert_rate = write_test_episodes(spec.folder(out), spec.task, budget, out, report["per_episode"], progress)
     return {**_summary(report), "expert_success_rate": expert_rate}
+
+
+def write_test_episodes(folder: Path, task: str, budget: Budget, out: Path, per_episode: list[dict],
+                        progress: bool = False) -> float:
+    """A final student's per-episode results on the test episodes (`EpisodeResult`s as dicts, from `TEST.first`)
+    written to folder/TEST_EPISODES_FILE, each beside the budget's expert on the same episode (rolled out once per
+    sweep `out`); returns the expert's success rate on them."""
+    expert = _expert_episodes(task, budget, out, TEST.first, len(per_episode), progress)
+    episodes = [{**_episode(e), "expert_success": x["success"]} for e, x in zip(per_episode, expert, strict=True)]
+    write_json(folder / TEST_EPISODES_FILE, episodes, indent=1)
+    return sum(e["expert_success"] for e in episodes) / len(episodes)
 
 
 def _validation_evaluation(spec: RunSpec, budget: Budget, out: Path, progress: bool) -> dict:
     """The run's final student on the validation episodes from VALIDATION_FINAL_SEED too, so that the same student
     on both sets shows what the choice of episodes does (VALIDATION_EPISODES_FILE)."""
     report = _evaluate_final(spec, budget, out, VALIDATION_FINAL_SEED, budget.validation_final_episodes, progress)
-    write_json(spec.folder(out) / VALIDATION_EPISODES_FILE, [episode_record(e) for e in report["per_episode"]],
-               indent=1)
+    write_json(spec.folder(out) / VALIDATION_EPISODES_FILE, [_episode(e) for e in report["per_episode"]], indent=1)
     return _summary(report)
 
 
@@ -187,7 +193,7 @@ def _evaluate_final(spec: RunSpec, budget: Budget, out: Path, seed: int, episode
                         reuse=True)
 
 
-def expert_episodes(task: str, budget: Budget, out: Path, seed: int, episodes: int, progress: bool) -> list[dict]:
+def _expert_episodes(task: str, budget: Budget, out: Path, seed: int, episodes: int, progress: bool) -> list[dict]:
     """The budget's expert on episodes seed … seed+episodes-1 of `task`, rolled out once per sweep folder
     (OUT/experts/<task>/<variant>/seed<seed>_n<episodes>.json)."""
     from dexvil.jobs.evaluate import evaluate_expert
@@ -196,11 +202,11 @@ def expert_episodes(task: str, budget: Budget, out: Path, seed: int, episodes: i
     if not path.is_file():
         _, results = evaluate_expert(task, budget.expert, episodes, seed=seed, workers=budget.workers,
                                      progress=progress)
-        write_json(path, [episode_record(asdict(r)) for r in results], indent=1)
+        write_json(path, [_episode(asdict(r)) for r in results], indent=1)
     return read_json(path, "delete it to roll the expert out again")
 
 
-def episode_record(result: dict) -> dict:
+def _episode(result: dict) -> dict:
     """An episode's record in a per-episode file, from an `EpisodeResult` as a dict."""
     return {"seed": result["seed"], "success": result["success"], "goal_achieved_steps": result["goal_achieved_steps"],
             "steps": result["length"]}
@@ -263,7 +269,7 @@ def _few_demo(spec: RunSpec, budget: Budget, root: Path, folder: Path, progress:
     """BC of one policy class on the seed's few demonstrations (every one trained on, none held out), evaluated on
     validation seeds every `eval_every` epochs."""
     settings = budget.few_demo
-    demos = few_demos_path(spec.task, spec.seed, root)
+    demos = _few_demos_path(spec.task, spec.seed, root)
     if not demos.is_file():
         raise ConfigError(f"{demos} holds no demonstrations yet: `reproduce` collects them before the runs "
                           f"(`dexvil reproduce few-demo --tasks {spec.task} …`).")
@@ -284,7 +290,7 @@ def _few_demo(spec: RunSpec, budget: Budget, root: Path, folder: Path, progress:
     return curve
 
 
-def few_demos_path(task: str, seed: int, root: Path) -> Path:
+def _few_demos_path(task: str, seed: int, root: Path) -> Path:
     """Where a few-demo seed's demonstrations of `task` are, which all its policy classes learn from."""
     return Path(root) / "few-demo" / task / "demos" / f"seed{seed}.hdf5"
 
@@ -293,7 +299,7 @@ def collect_few_demos(task: str, seed: int, budget: Budget, root: Path) -> Path:
     """A few-demo seed's demonstrations (seeds 1000·seed + i of the training range), collected or completed."""
     from dexvil.jobs.collect import CollectConfig, collect
 
-    path = few_demos_path(task, seed, root)
+    path = _few_demos_path(task, seed, root)
     collect(CollectConfig(task=task, episodes=budget.few_demo.demos, out=path, size=budget.few_demo.size,
                           seed=1000 * seed, variant=budget.expert, workers=budget.workers), progress=False)
     return path
