@@ -38,19 +38,17 @@ from dexvil.networks.augment import augment_batch
 from dexvil.networks.policy import build_model
 
 
-def loop_rate(dataset: Path, config: TrainConfig) -> float:
-    """Samples per second of `train_bc`'s own training time, in a fresh run folder."""
+def loop_rate(data: DemoDataset, config: TrainConfig) -> float:
+    """Samples per second of `train_bc`'s own training time on `data`'s file, in a fresh run folder (an epoch
+    visits each training sample once, with either sampler)."""
     with tempfile.TemporaryDirectory() as tmp:
-        result = train_bc(dataset=dataset, out=Path(tmp) / "run", config=config, progress=False)
-    data = DemoDataset(dataset, frames=3, split="train")
-    samples = len(sample_order(data, config.sampler, config.window, torch.Generator())) * result.epochs
-    return samples / result.train_seconds
+        result = train_bc(dataset=data.path, out=Path(tmp) / "run", config=config, progress=False)
+    return len(data) * result.epochs / result.train_seconds
 
 
-def step_rates(dataset: Path, config: TrainConfig, steps: int) -> tuple[float, float]:
+def step_rates(data: DemoDataset, config: TrainConfig, steps: int) -> tuple[float, float]:
     """(median, mean) samples per second of one gradient step as the loop takes it, over `steps` batches."""
-    run = compose("bc", BCConfig(dataset=str(dataset)), PolicyOptions(), config)
-    data = DemoDataset(dataset, frames=run.model.frames, split="train", camera=run.env.camera, touch=run.env.touch)
+    run = compose("bc", BCConfig(dataset=str(data.path)), PolicyOptions(), config)
     torch.manual_seed(config.seed)
     model = build_model(run.model)
     model.set_stats(data.stats)
@@ -85,14 +83,17 @@ def main() -> None:
     collect(CollectConfig(task="door", episodes=args.episodes, out=dataset, size=args.size, workers=available_cores()),
             progress=False)
     keep_freed_memory()  # as the loop does, before either is timed
+    student = compose("bc", BCConfig(dataset=str(dataset)), PolicyOptions(), TrainConfig())
+    data = DemoDataset(dataset, frames=student.model.frames, split="train", camera=student.env.camera,
+                       touch=student.env.touch)  # the training split, read once, as the loop reads it
     torch.set_num_threads(available_cores())
     rows = []
     for sampler in args.samplers:
         config = TrainConfig(epochs=args.epochs, sampler=sampler)
         loops, medians, means = [], [], []
         for _ in range(args.repeats):
-            loops.append(loop_rate(dataset, config))
-            median, mean = step_rates(dataset, config, args.steps)
+            loops.append(loop_rate(data, config))
+            median, mean = step_rates(data, config, args.steps)
             medians.append(median)
             means.append(mean)
             print(f"{sampler}: loop {loops[-1]:.0f}, step median {median:.0f}, step mean {mean:.0f} samples/s",
