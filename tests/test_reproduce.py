@@ -262,11 +262,21 @@ def test_robustness_scores_the_final_students_under_each_shift_and_all_at_once(s
     stamp = cell.stat().st_mtime_ns
     assert main(argv) == 0 and cell.stat().st_mtime_ns == stamp, "a rerun scores no cell again"
     shutil.rmtree(out / "fig4" / "pen" / "bc" / "seed0" / "run")
-    capsys.readouterr()
-    assert main(argv) == 2 and "the student's run folder is needed" in capsys.readouterr().err
     (out / "robustness" / "robustness.md").unlink()
     assert main(["plot", str(out)]) == 0, "drawing the table from the scored cells needs no run folder"
     assert (out / "robustness" / "robustness.md").read_text() == table
+    (out / "robustness" / "pen" / "bc" / "seed0" / "fov-hard.json").unlink()
+    capsys.readouterr()
+    assert main(argv) == 0, "a student whose run folder is gone keeps its cells; the others are scored"
+    assert "fig4/pen/bc/seed0/run is gone: that student's unscored cells are left out" in capsys.readouterr().err
+    kept = (out / "robustness" / "robustness.md").read_text()
+    assert "| pen | bc | fov | hard |" not in kept and "| pen | bc | table_color | hard |" in kept
+    assert [line for line in kept.splitlines() if "| dagger |" in line] == [
+        line for line in table.splitlines() if "| dagger |" in line]
+    shutil.rmtree(out / "robustness")
+    for folder in ("fig4/pen/dagger", "fig5/pen/no-touch"):
+        shutil.rmtree(out / folder / "seed0" / "run")
+    assert main(argv) == 2 and "the student's run folder is needed" in capsys.readouterr().err, "nothing to score"
 
 
 def test_randomized_students_train_under_shifts_and_join_the_robustness_table(smoke, tmp_path):

@@ -16,6 +16,7 @@ the cells that have one); OUT/robustness/robustness.md and robustness.png are dr
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -39,39 +40,40 @@ ALL = "all"
 def robustness(out: Path, *, episodes: int = 100, factors: Sequence[str] = FACTORS, levels: Sequence[str] = LEVELS,
                workers: int = 2, progress: bool = True) -> list[Path]:
     """Score the sweep at `out`'s seed-0 students under each of `factors` and all of them at once, at each of
-    `levels`; returns the table and figure written from the per-episode files."""
+    `levels`; returns the table and figure written from the per-episode files.
+
+    A student whose run folder is gone (a results-only checkout, a fresh machine) keeps the cells it has; its other
+    cells are left out, each such student named on stderr, until its run is trained again."""
     from dexvil.jobs.evaluate import evaluate_run
 
     out = Path(out)
-    students = _students(out)
     conditions = [((factor,), level) for level in levels for factor in factors]
     conditions += [(tuple(FACTORS), level) for level in levels]
-    bar = tqdm(total=len(students) * len(conditions), desc="robustness", unit="cell", disable=not progress)
-    for result in students:
-        for shift, level in conditions:
-            path = _cell_path(out, result, shift, level)
-            if not path.is_file():
-                report = evaluate_run(out / result["run_folder"], episodes, seed=TEST.first, workers=workers,
-                                      progress=False, shift=shift, shift_level=level)
-                write_json(path, [{"seed": e["seed"], "success": e["success"]} for e in report["per_episode"]],
-                           indent=1)
-            bar.update(1)
-    bar.close()
+    missing = [(result, shift, level) for result in _students(out) for shift, level in conditions
+               if not _cell_path(out, result, shift, level).is_file()]
+    gone = sorted({result["run_folder"] for result, _, _ in missing if not (out / result["run_folder"]).is_dir()})
+    todo = [cell for cell in missing if cell[0]["run_folder"] not in gone]
+    if gone and not todo and not scored_cells(out):
+        raise MissingFileError(f"{out / gone[0]} is gone: the student's run folder is needed to score it under shift "
+                               "(rerun that run).")
+    for folder in gone:
+        tqdm.write(f"{out / folder} is gone: that student's unscored cells are left out (rerun its run to score "
+                   "them).", file=sys.stderr)
+    for result, shift, level in tqdm(todo, desc="robustness", unit="cell", disable=not progress):
+        report = evaluate_run(out / result["run_folder"], episodes, seed=TEST.first, workers=workers,
+                              progress=False, shift=shift, shift_level=level)
+        write_json(_cell_path(out, result, shift, level),
+                   [{"seed": e["seed"], "success": e["success"]} for e in report["per_episode"]], indent=1)
     return write_robustness(out, episodes, factors, levels)
 
 
-def _students(out: Path, *, scoring: bool = True) -> list[dict]:
-    """The sweep's seed-0 students with test episodes; `scoring` needs their run folders too (drawing the table
-    from the cells does not)."""
+def _students(out: Path) -> list[dict]:
+    """The sweep's seed-0 students with test episodes."""
     students = [r for r in read_results(out) if (r["experiment"], r["name"]) in STUDENTS and r["seed"] == 0
                 and r.get("per_episode", {}).get("test")]
     if not students:
         raise MissingFileError(f"{out} has no final students with test episodes (fig4 bc/dagger, fig5 no-touch, seed "
                                "0): run `dexvil reproduce fig4` and `fig5` there first.")
-    missing = [r for r in students if scoring and not (out / r["run_folder"]).is_dir()]
-    if missing:
-        raise MissingFileError(f"{out / missing[0]['run_folder']} is gone: the student's run folder is needed to "
-                               "score it under shift (rerun that run).")
     return students
 
 
@@ -89,7 +91,7 @@ def write_robustness(out: Path, episodes: int | None = None, factors: Sequence[s
         episodes = len(read_json(next(iter(scored_cells(out))), "delete it to score that cell again"))
     rows, drops = [], {}
     names = [*factors, ALL]
-    students = {(r["task"], r["name"]): r for r in _students(out, scoring=False)}
+    students = {(r["task"], r["name"]): r for r in _students(out)}
     for result in students.values():
         clean = result["per_episode"]["test"][:episodes]
         clean_matrix = episode_matrix([clean])
