@@ -11,6 +11,9 @@
 # scored on validation seeds); at the start they are copied back into OUT, so a fresh checkout
 # skips the runs that have finished. A run that was interrupted resumes from its own folder in OUT (by round,
 # epoch or PPO iteration) when OUT is kept.
+# The sweep goes one training seed at a time (BC, DAgger and visual RL of a seed side by side before the next seed),
+# and after each sweep it scores the seed-0 students under every visual shift while their run folders are on this
+# machine (a machine that is not kept takes them along; `reproduce robustness` skips a student whose folder is gone).
 # Run it from a worktree at a fixed commit: workers import the package from the source tree as it is.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -28,11 +31,16 @@ copy_results() {  # copy_results FROM TO: result files, figures and tables, keep
 
 mkdir -p "$OUT" "$DOCS"
 copy_results "$DOCS" "$OUT"
-sweep() { "$DEXVIL" reproduce "$@" --budget cpu-long --out "$OUT"; copy_results "$OUT" "$DOCS"; }
-sweep fig4 --tasks pen --seeds 3
-sweep fig4 --tasks door hammer --seeds 3
-sweep fig4 --tasks relocate --seeds 3
-sweep fig5 --tasks pen relocate --seeds 3  # its touch runs are fig4's DAgger runs: run it in the same OUT
+sweep() {
+    "$DEXVIL" reproduce "$@" --budget cpu-long --out "$OUT"
+    "$DEXVIL" reproduce robustness --episodes 50 --workers 2 --out "$OUT"  # the seed-0 students under every shift
+    copy_results "$OUT" "$DOCS"
+}
+for seeds in 1 2 3; do
+    for task in pen door hammer relocate; do
+        sweep fig4 --tasks "$task" --seeds "$seeds"
+    done
+    sweep fig5 --tasks pen relocate --seeds "$seeds"  # its touch runs are fig4's DAgger runs: the same OUT
+done
 sweep table1 --seeds 1  # its vil_camera cells are fig5's runs
 sweep randomized --tasks door pen --seeds 1  # DAgger under every visual shift, and with table_texture held out
-sweep robustness --episodes 50 --workers 1  # the seed-0 students of fig4, fig5 and randomized under every shift
