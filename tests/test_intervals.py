@@ -8,6 +8,7 @@ from dexvil.core.intervals import (
     cell_method,
     episode_matrix,
     joint_bootstrap,
+    newcombe_paired,
     paired_difference,
     wilson_interval,
     wording,
@@ -71,6 +72,25 @@ def test_paired_difference_on_the_same_episodes():
         paired_difference(b, b[:, :10])
     single = paired_difference(np.array([[1.0, 1.0, 0.0, 1.0]]), np.array([[1.0, 0.0, 0.0, 1.0]]))
     assert single[0] == 0.25 and single[1] == 0.0 and single[2] <= 0.75
+
+
+def test_a_paired_difference_no_bootstrap_can_leave_gets_newcombes_score_interval():
+    everywhere = np.ones((3, 500))
+    low_one, _ = wilson_interval(500, 500)
+    assert paired_difference(everywhere, everywhere) == pytest.approx((0.0, low_one - 1, 1 - low_one)), (
+        "every seed of both succeeds everywhere: the Wilson intervals' widths joined, not 0.000 to 0.000")
+    assert newcombe_paired(everywhere[0], everywhere[0]) == paired_difference(everywhere, everywhere)
+    won = paired_difference(np.ones((1, 50)), np.zeros((1, 50)))
+    assert won[0] == 1.0 and 0.85 < won[1] < 1.0 == won[2], "A wins every episode: its lower end stays below 1"
+    # Newcombe's example (36 both, 12 only A, 2 only B, 0 neither), by hand from his formula: the Wilson intervals
+    # of 48/50 and 38/50 joined through phi = (36·0 − 12·2) / sqrt(48·2·38·12)
+    a = np.array([1] * 48 + [0] * 2)
+    b = np.array([1] * 36 + [0] * 12 + [1] * 2)
+    (l1, u1), (l2, u2), phi = wilson_interval(48, 50), wilson_interval(38, 50), -24 / np.sqrt(48 * 2 * 38 * 12)
+    below = np.sqrt((0.96 - l1) ** 2 - 2 * phi * (0.96 - l1) * (u2 - 0.76) + (u2 - 0.76) ** 2)
+    above = np.sqrt((u1 - 0.96) ** 2 - 2 * phi * (u1 - 0.96) * (0.76 - l2) + (0.76 - l2) ** 2)
+    assert newcombe_paired(a, b) == pytest.approx((0.2, 0.2 - below, 0.2 + above))
+    assert newcombe_paired(a, b)[1:] == pytest.approx((0.0569, 0.3404), abs=1e-4)
 
 
 def test_claims_are_worded_from_the_interval():

@@ -7,7 +7,8 @@ One method per kind of cell (docs/protocol.md):
   draw picks seeds with replacement and one set of episode indices with replacement, applied to every seed, so
   an easy draw of episodes is easy for every seed at once, as it is in the data;
 - "A beats B": the paired difference on the same episodes (`paired_difference`), A's and B's seeds resampled
-  apart (they are different runs), the episodes jointly.
+  apart (they are different runs), the episodes jointly; where every draw would give the same difference (every
+  seed succeeding on every episode, say), Newcombe's score interval for paired proportions (`newcombe_paired`).
 
 Written here rather than taken from `rliable`: its stratified bootstrap resamples runs (seeds) and treats each
 run's score as exact, so the shared test episodes, the larger source of spread at 3 seeds, are not resampled.
@@ -81,11 +82,37 @@ def paired_difference(a: np.ndarray, b: np.ndarray, *, draws: int = DRAWS, seed:
     a, b = np.asarray(a, float), np.asarray(b, float)
     if a.shape[1] != b.shape[1]:
         raise ValueError("A paired difference needs both cells scored on the same episodes.")
+    if _one_outcome_per_episode(a) and _one_outcome_per_episode(b) and np.ptp(a[0] - b[0]) == 0:
+        return newcombe_paired(a[0], b[0])  # every draw would give the same difference: no bootstrap leaves it
     rng = np.random.default_rng(seed)
     columns = rng.integers(a.shape[1], size=(draws, a.shape[1]))
     differences = _resampled_means(a, rng, draws, columns) - _resampled_means(b, rng, draws, columns)
     low, high = np.percentile(differences, [2.5, 97.5])
     return float(a.mean() - b.mean()), float(low), float(high)
+
+
+def _one_outcome_per_episode(matrix: np.ndarray) -> bool:
+    """Whether every seed of a cell did the same on each episode."""
+    return bool((matrix == matrix[0]).all())
+
+
+def newcombe_paired(a: np.ndarray, b: np.ndarray, z: float = Z95) -> tuple[float, float, float]:
+    """A's success minus B's on the same episodes (0/1 each) with Newcombe's score interval for a paired difference
+    (his method 10, 1998: the two Wilson intervals joined through the pairs' correlation), which stays open where
+    the outcomes leave a bootstrap no spread: every episode alike for both, or every one won by the same side."""
+    a, b = np.asarray(a, bool), np.asarray(b, bool)
+    n = a.size
+    both, only_a, only_b, neither = (int(np.sum(x & y)) for x, y in ((a, b), (a, ~b), (~a, b), (~a, ~b)))
+    p_a, p_b = a.mean(), b.mean()
+    (low_a, high_a), (low_b, high_b) = wilson_interval(int(a.sum()), n, z), wilson_interval(int(b.sum()), n, z)
+    margins = (both + only_a) * (only_b + neither) * (both + only_b) * (only_a + neither)
+    cross = both * neither - only_a * only_b  # Newcombe's correlation, corrected towards 0 by n/2 when positive
+    cross = cross - n / 2 if cross > n / 2 else min(cross, 0)
+    phi = cross / math.sqrt(margins) if margins else 0.0
+    below = math.sqrt(max(0.0, (p_a - low_a) ** 2 - 2 * phi * (p_a - low_a) * (high_b - p_b) + (high_b - p_b) ** 2))
+    above = math.sqrt(max(0.0, (high_a - p_a) ** 2 - 2 * phi * (high_a - p_a) * (p_b - low_b) + (p_b - low_b) ** 2))
+    difference = float(p_a - p_b)
+    return difference, max(-1.0, difference - below), min(1.0, difference + above)
 
 
 def _resampled_means(matrix: np.ndarray, rng: np.random.Generator, draws: int, columns: np.ndarray) -> np.ndarray:
