@@ -77,12 +77,14 @@ def cell_method(seeds: int) -> str:
 
 
 def paired_difference(a: np.ndarray, b: np.ndarray, *, draws: int = DRAWS, seed: int = 0) -> tuple[float, float, float]:
-    """Mean success of A minus B on the same episodes (the same columns), with its 95% paired bootstrap interval:
-    each draw resamples A's seeds and B's seeds apart and one set of episode indices for both."""
+    """Mean of A minus B on the same episodes (the same columns: successes, or drops from clean), with its 95%
+    paired bootstrap interval: each draw resamples A's seeds and B's seeds apart and one set of episode indices for
+    both; successes that leave every draw the same difference get `newcombe_paired` instead."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     if a.shape[1] != b.shape[1]:
         raise ValueError("A paired difference needs both cells scored on the same episodes.")
-    if _one_outcome_per_episode(a) and _one_outcome_per_episode(b) and np.ptp(a[0] - b[0]) == 0:
+    binary = np.isin(a, (0, 1)).all() and np.isin(b, (0, 1)).all()
+    if binary and _one_outcome_per_episode(a) and _one_outcome_per_episode(b) and np.ptp(a[0] - b[0]) == 0:
         return newcombe_paired(a[0], b[0])  # every draw would give the same difference: no bootstrap leaves it
     rng = np.random.default_rng(seed)
     columns = rng.integers(a.shape[1], size=(draws, a.shape[1]))

@@ -115,7 +115,9 @@ def write_robustness(out: Path, episodes: int | None = None, factors: Sequence[s
     touch = _touch_rows(out, students, names, levels)
     if touch:
         lines += ["", "Does touch hold success up under shift? DAgger with touch minus DAgger without, paired on the "
-                  "same episodes:", "", "| task | shift | level | touch − no touch |", "|---|---|---|---|", *touch]
+                  "same episodes: in success, and in drop from clean (below 0: touch loses less):", "",
+                  "| task | shift | level | touch − no touch, success | touch − no touch, drop |", "|---|---|---|---|---|",
+                  *touch]
     lines += _mean_drop_rows(drops, factors, levels) + _clean_rows(students)
     table = out / "robustness" / "robustness.md"
     table.parent.mkdir(parents=True, exist_ok=True)
@@ -170,19 +172,35 @@ def scored_cells(out: Path) -> list[Path]:
 
 def _touch_rows(out: Path, by_key: dict[tuple[str, str], dict], names: Sequence[str],
                 levels: Sequence[str]) -> list[str]:
+    """Per task with both students: touch − no touch on the clean episodes, then under each shift in success and in
+    drop from clean (the touch student's drop minus the other's: below 0 where touch holds success up), each paired
+    on the same episodes."""
     rows = []
     for task in sorted({task for task, _ in by_key}):
         touch, no_touch = by_key.get((task, "dagger")), by_key.get((task, "no-touch"))
         if not (touch and no_touch):
             continue
+        cells = {}
         for level in levels:
             for name in names:
                 paths = [_cell_path(out, r, FACTORS if name == ALL else (name,), level) for r in (touch, no_touch)]
                 if all(path.is_file() for path in paths):
-                    a, b = (episode_matrix([read_json(path, "delete it to score that cell again")]) for path in paths)
-                    mean, low, high = paired_difference(a, b)
-                    rows.append(f"| {task} | {name} | {level} | {mean:+.2f} ({low:+.2f} to {high:+.2f}) |")
+                    cells[name, level] = [episode_matrix([read_json(path, "delete it to score that cell again")])
+                                          for path in paths]
+        if not cells:
+            continue
+        episodes = next(iter(cells.values()))[0].shape[1]
+        clean = [episode_matrix([r["per_episode"]["test"][:episodes]]) for r in (touch, no_touch)]
+        rows.append(f"| {task} | clean | – | {_signed(paired_difference(*clean))} | – |")
+        for (name, level), (a, b) in cells.items():
+            drops = paired_difference(clean[0] - a, clean[1] - b)
+            rows.append(f"| {task} | {name} | {level} | {_signed(paired_difference(a, b))} | {_signed(drops)} |")
     return rows
+
+
+def _signed(difference: tuple[float, float, float]) -> str:
+    mean, low, high = difference
+    return f"{mean:+.2f} ({low:+.2f} to {high:+.2f})"
 
 
 def _plot(path: Path, drops: dict, names: Sequence[str], levels: Sequence[str]) -> Path:
