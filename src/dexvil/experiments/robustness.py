@@ -106,8 +106,7 @@ def write_robustness(out: Path, episodes: int | None = None, factors: Sequence[s
                 drops[key] = drop
                 low, high = wilson_interval(int(shifted.sum()), shifted.shape[1])
                 rows.append(f"| {result['task']} | {result['name']} | {name} | {level} | {clean_matrix.mean():.2f} | "
-                            f"{shifted.mean():.2f} ({low:.2f}-{high:.2f}) | {drop[0]:+.2f} ({drop[1]:+.2f} to "
-                            f"{drop[2]:+.2f}) |")
+                            f"{shifted.mean():.2f} ({low:.2f}-{high:.2f}) | {_signed(drop)} |")
     lines = [f"Success of each final student (training seed 0) on the first {episodes} test episodes from seed "
              f"{TEST.first}, clean and under each visual shift (`dexvil.core.shifts`), and the drop from clean with its "
              "paired 95% interval (the same episodes; Wilson for the shifted success).", "",
@@ -134,7 +133,7 @@ def _mean_drop_rows(drops: dict, factors: Sequence[str], levels: Sequence[str]) 
             seen = [drops[task, name, factor, level][0] for factor in factors
                     if (task, name, factor, level) in drops and factor != apart]
             held = drops.get((task, name, apart, level))
-            unseen = "–" if held is None else f"{held[0]:+.2f} ({held[1]:+.2f} to {held[2]:+.2f})"
+            unseen = "–" if held is None else _signed(held)
             if seen:
                 rows.append(f"| {task} | {name} | {level} | {np.mean(seen):+.2f} | {len(seen)} | {unseen} |")
     if not rows:
@@ -199,6 +198,7 @@ def _touch_rows(out: Path, by_key: dict[tuple[str, str], dict], names: Sequence[
 
 
 def _signed(difference: tuple[float, float, float]) -> str:
+    """A paired difference and its interval, as the tables print it: +0.12 (+0.02 to +0.22)."""
     mean, low, high = difference
     return f"{mean:+.2f} ({low:+.2f} to {high:+.2f})"
 
