@@ -29,6 +29,12 @@ def test_episode_matrix_aligns_seeds_by_episode_and_refuses_other_episodes():
         episode_matrix([])
 
 
+def test_wilson_ends_are_exact_where_every_episode_is_alike():
+    for trials in (1, 50, 100, 500, 1000):
+        assert wilson_interval(0, trials)[0] == 0.0 and wilson_interval(trials, trials)[1] == 1.0, (
+            "a final student with no success draws its error bar from exactly 0 (500 episodes left 4e-19 before)")
+
+
 def test_one_seed_cells_are_wilson_and_several_the_joint_bootstrap():
     one = np.array([[1.0] * 45 + [0.0] * 5])
     assert cell_interval(one) == wilson_interval(45, 50) and cell_method(1) == "Wilson"
