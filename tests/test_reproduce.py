@@ -254,7 +254,7 @@ def test_robustness_scores_the_final_students_under_each_shift_and_all_at_once(s
     rows = [line for line in table.splitlines() if line.startswith("| pen |")]
     assert len(rows) == 3 * 3 + 1 + 3 + 3, "3 students × (2 factors + all), touch − no touch clean and per shift, " \
                                            "mean drops"
-    touch = [row for row in rows if row.startswith(("| pen | clean |", "| pen | fov | hard | +", "| pen | fov | hard | -"))]
+    touch = [row for row in rows if row.startswith(("| pen | clean |", "| pen | fov | hard |"))]
     assert len(touch) == 2 and touch[0].endswith("| – |") and touch[1].count(" to ") == 2, "success and drop"
     assert {row.split(" | ")[1] for row in rows[:9]} == {"bc", "dagger", "no-touch"}
     cell = out / "robustness" / "pen" / "dagger" / "seed0" / "all-hard.json"

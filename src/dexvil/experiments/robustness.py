@@ -89,12 +89,12 @@ def write_robustness(out: Path, episodes: int | None = None, factors: Sequence[s
     out = Path(out)
     if episodes is None:
         episodes = len(read_json(next(iter(scored_cells(out))), "delete it to score that cell again"))
-    rows, drops = [], {}
+    rows, drops, cleans, cells = [], {}, {}, {}
     names = [*factors, ALL]
     students = {(r["task"], r["name"]): r for r in _students(out)}
     for result in students.values():
-        clean = result["per_episode"]["test"][:episodes]
-        clean_matrix = episode_matrix([clean])
+        clean_matrix = episode_matrix([result["per_episode"]["test"][:episodes]])
+        cleans[result["task"], result["name"]] = clean_matrix
         for level in levels:
             for name in names:
                 path = _cell_path(out, result, FACTORS if name == ALL else (name,), level)
@@ -103,7 +103,7 @@ def write_robustness(out: Path, episodes: int | None = None, factors: Sequence[s
                 shifted = episode_matrix([read_json(path, "delete it to score that cell again")])
                 drop = paired_difference(clean_matrix, shifted)
                 key = (result["task"], result["name"], name, level)
-                drops[key] = drop
+                drops[key], cells[key] = drop, shifted
                 low, high = wilson_interval(int(shifted.sum()), shifted.shape[1])
                 rows.append(f"| {result['task']} | {result['name']} | {name} | {level} | {clean_matrix.mean():.2f} | "
                             f"{shifted.mean():.2f} ({low:.2f}-{high:.2f}) | {_signed(drop)} |")
@@ -111,7 +111,7 @@ def write_robustness(out: Path, episodes: int | None = None, factors: Sequence[s
              f"{TEST.first}, clean and under each visual shift (`dexvil.core.shifts`), and the drop from clean with its "
              "paired 95% interval (the same episodes; Wilson for the shifted success).", "",
              "| task | student | shift | level | clean | shifted | drop |", "|---|---|---|---|---|---|---|", *rows]
-    touch = _touch_rows(out, students, names, levels)
+    touch = _touch_rows(cleans, cells, names, levels)
     if touch:
         lines += ["", "Does touch hold success up under shift? DAgger with touch minus DAgger without, paired on the "
                   "same episodes: in success, and in drop from clean (below 0: touch loses less):", "",
@@ -169,29 +169,22 @@ def scored_cells(out: Path) -> list[Path]:
     return sorted((Path(out) / "robustness").glob("*/*/seed*/*-*.json"))
 
 
-def _touch_rows(out: Path, by_key: dict[tuple[str, str], dict], names: Sequence[str],
-                levels: Sequence[str]) -> list[str]:
-    """Per task with both students: touch − no touch on the clean episodes, then under each shift in success and in
-    drop from clean (the touch student's drop minus the other's: below 0 where touch holds success up), each paired
-    on the same episodes."""
+def _touch_rows(cleans: dict[tuple[str, str], np.ndarray], cells: dict[tuple[str, str, str, str], np.ndarray],
+                names: Sequence[str], levels: Sequence[str]) -> list[str]:
+    """Per task with both students' cells (`cleans` by task and run name, `cells` by task, run name, shift and
+    level): touch − no touch on the clean episodes, then under each shift in success and in drop from clean (the
+    touch student's drop minus the other's: below 0 where touch holds success up), each paired on the same
+    episodes."""
     rows = []
-    for task in sorted({task for task, _ in by_key}):
-        touch, no_touch = by_key.get((task, "dagger")), by_key.get((task, "no-touch"))
-        if not (touch and no_touch):
+    for task in sorted({task for task, _ in cleans}):
+        pairs = [(name, level) for level in levels for name in names
+                 if (task, "dagger", name, level) in cells and (task, "no-touch", name, level) in cells]
+        if not pairs:
             continue
-        cells = {}
-        for level in levels:
-            for name in names:
-                paths = [_cell_path(out, r, FACTORS if name == ALL else (name,), level) for r in (touch, no_touch)]
-                if all(path.is_file() for path in paths):
-                    cells[name, level] = [episode_matrix([read_json(path, "delete it to score that cell again")])
-                                          for path in paths]
-        if not cells:
-            continue
-        episodes = next(iter(cells.values()))[0].shape[1]
-        clean = [episode_matrix([r["per_episode"]["test"][:episodes]]) for r in (touch, no_touch)]
+        clean = cleans[task, "dagger"], cleans[task, "no-touch"]
         rows.append(f"| {task} | clean | – | {_signed(paired_difference(*clean))} | – |")
-        for (name, level), (a, b) in cells.items():
+        for name, level in pairs:
+            a, b = cells[task, "dagger", name, level], cells[task, "no-touch", name, level]
             drops = paired_difference(clean[0] - a, clean[1] - b)
             rows.append(f"| {task} | {name} | {level} | {_signed(paired_difference(a, b))} | {_signed(drops)} |")
     return rows
