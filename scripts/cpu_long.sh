@@ -4,6 +4,7 @@
 # of docs/protocol.md.
 #
 #   scripts/cpu_long.sh [OUT]        # default OUT: results-cpu-long (git-ignored)
+#   scripts/cpu_long.sh OUT "fig4 --tasks relocate --seeds 1" …   # only these sweeps, in this order
 #
 # OUT holds the runs (datasets, checkpoints: large). After each sweep, every finished run's result.json and
 # per-episode files, the experts' test episodes, the figures, Table I, summary.md (every paper number beside
@@ -14,10 +15,12 @@
 # The sweep goes one training seed at a time (BC, DAgger and visual RL of a seed side by side before the next seed),
 # and after each sweep it scores the seed-0 students under every visual shift while their run folders are on this
 # machine (a machine that is not kept takes them along; `reproduce robustness` skips a student whose folder is gone).
+# Sweeps named after OUT run alone, in their order: on a machine lent for a few hours, the ones that land before it goes.
 # Run it from a worktree at a fixed commit: workers import the package from the source tree as it is.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-results-cpu-long}
+shift $(( $# > 0 ? 1 : 0 ))  # what is left: the sweeps to run (default: all of them, in the order below)
 DOCS=${DOCS:-docs/results/final}
 DEXVIL=${DEXVIL:-dexvil}
 
@@ -36,6 +39,13 @@ sweep() {
     "$DEXVIL" reproduce robustness --episodes 50 --workers 2 --out "$OUT"  # the seed-0 students under every shift
     copy_results "$OUT" "$DOCS"
 }
+if (( $# )); then
+    for args in "$@"; do
+        read -ra words <<< "$args"
+        sweep "${words[@]}"
+    done
+    exit 0
+fi
 for seeds in 1 2 3; do
     for task in pen door hammer relocate; do
         sweep fig4 --tasks "$task" --seeds "$seeds"

@@ -111,8 +111,13 @@ def _train(run: RunConfig, out: Path, resume: bool, progress: bool) -> TrainResu
     counter = _EpisodeCounter()
     per_iteration = config.n_steps * config.envs
     last: dict = {}
-    bar = tqdm(total=config.timesteps, initial=progress_state["timesteps"], desc=f"PPO {task}", unit="step",
-               disable=not progress, dynamic_ncols=True)
+    timed = bool(config.max_minutes)  # a wall-time budget: the bar counts training seconds, not timesteps
+
+    def position() -> int:
+        return int(progress_state["train_seconds"]) if timed else progress_state["timesteps"]
+
+    bar = tqdm(total=round(60 * config.max_minutes) if timed else config.timesteps, initial=position(),
+               desc=f"PPO {task}", unit="s" if timed else "step", disable=not progress, dynamic_ncols=True)
     life = Lifecycle(out, run_config, config, unit="PPO iteration", progress=progress)
     with life.running(lambda: progress_state["epoch"], bar.close, venv.close):
         while progress_state["timesteps"] < config.timesteps and not life.out_of_time(progress_state["train_seconds"]):
@@ -135,9 +140,10 @@ def _train(run: RunConfig, out: Path, resume: bool, progress: bool) -> TrainResu
             progress_state["wall_seconds"] += time.perf_counter() - start
             last["wall_seconds"] = progress_state["wall_seconds"]
             life.end_epoch(student, ppo.policy.optimizer, _trainer_state(ppo, venv, progress_state), last)
-            bar.update(per_iteration)
+            bar.update(position() - bar.n)
             returns = {} if last["episode_return"] is None else {"return": f"{last['episode_return']:.1f}"}
-            bar.set_postfix(episodes=progress_state["trajectories"], **returns)
+            bar.set_postfix(episodes=progress_state["trajectories"], **({"steps": progress_state["timesteps"]}
+                                                                        if timed else {}), **returns)
     return life.result(last, epochs=progress_state["epoch"], steps=progress_state["step"],
                        train_seconds=progress_state["train_seconds"], trajectories=progress_state["trajectories"],
                        epoch_name="PPO iterations")

@@ -172,7 +172,8 @@ def _plot_curves(runs: list[dict], out: Path, title: str, x_key: str = "trajecto
                 axis.errorbar([x[-1]], [rate], yerr=[[rate - low], [high - rate]], fmt="D", color=line.get_color(),
                               capsize=3, markersize=5)
     return _save_success_pair(figure, axes, ({"epoch": "epochs"}.get(x_key, x_key), "wall time (s)"),
-                              f"{title}: per-round mean, band: range over seeds; ◆ final student (test episodes where scored)", out)
+                              f"{title}: per-round mean, band: range over seeds (one seed: Wilson 95 %); "
+                              "◆ final student (test episodes where scored)", out)
 
 
 def _write_table1(runs: list[dict], out: Path) -> Path:
