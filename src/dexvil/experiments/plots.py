@@ -11,6 +11,7 @@ from dexvil.core.errors import MissingFileError
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+from matplotlib import ticker
 
 from dexvil.data.metrics import DAGGER_ROUNDS, METRICS, RoundRecord, read_metrics
 
@@ -171,7 +172,12 @@ def _plot_curves(runs: list[dict], out: Path, title: str, x_key: str = "trajecto
                 rate, (low, high), _ = final
                 axis.errorbar([x[-1]], [rate], yerr=[[rate - low], [high - rate]], fmt="D", color=line.get_color(),
                               capsize=3, markersize=5)
-    return _save_success_pair(figure, axes, ({"epoch": "epochs"}.get(x_key, x_key), "wall time (s)"),
+    if x_key == "trajectories":  # visual RL's thousands of episodes beside imitation's tens to hundreds
+        axes[0].set_xscale("log")
+        axes[0].xaxis.set_major_formatter(ticker.ScalarFormatter())
+        axes[0].xaxis.set_minor_formatter(ticker.NullFormatter())
+    return _save_success_pair(figure, axes, ({"epoch": "epochs", "trajectories": "trajectories (log scale)"}
+                                             .get(x_key, x_key), "wall time (s)"),
                               f"{title}: per-round mean, band: range over seeds (one seed: Wilson 95 %); "
                               "◆ final student (test episodes where scored)", out)
 
