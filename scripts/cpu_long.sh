@@ -4,7 +4,7 @@
 # of docs/protocol.md.
 #
 #   scripts/cpu_long.sh [OUT]        # default OUT: results-cpu-long (git-ignored)
-#   scripts/cpu_long.sh OUT "fig4 --tasks relocate --seeds 1" …   # only these sweeps, in this order
+#   scripts/cpu_long.sh OUT "fig4 --tasks relocate --seeds 1 --runs dagger" …   # only these sweeps, in this order
 #
 # OUT holds the runs (datasets, checkpoints: large). After each sweep, every finished run's result.json and
 # per-episode files, the experts' test episodes, the figures, Table I, summary.md (every paper number beside

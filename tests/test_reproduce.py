@@ -124,6 +124,21 @@ def test_rerun_skips_finished_runs_and_plot_uses_the_json_alone(smoke, tmp_path,
     assert "fig4_pen.png" in capsys.readouterr().out and (smoke / "fig4" / "fig4_pen.png").is_file()
 
 
+def test_runs_names_the_runs_of_an_experiment_to_run_alone(smoke, tmp_path, capsys):
+    smoke = shutil.copytree(smoke, tmp_path / "copy")
+    for name in ("bc", "visual-rl"):
+        (smoke / "fig4" / "pen" / name / "seed0" / "result.json").unlink()
+    args = ["reproduce", "fig4", "--tasks", "pen", "--seeds", "1", "--budget", "smoke", "--out", str(smoke)]
+    capsys.readouterr()
+    assert main([*args, "--runs", "visual-rl"]) == 0
+    printed = capsys.readouterr().out
+    assert "visual-rl" in printed and " bc " not in printed and "dagger" not in printed
+    assert (smoke / "fig4" / "pen" / "visual-rl" / "seed0" / "result.json").is_file()
+    assert not (smoke / "fig4" / "pen" / "bc" / "seed0" / "result.json").exists(), "not run"
+    assert main([*args, "--runs", "dagger", "ppo"]) == 2
+    assert "Unknown run 'ppo' of fig4: choose from bc, dagger, visual-rl." in capsys.readouterr().err
+
+
 def test_fig5_touch_takes_fig4_dagger_result_without_its_run_folder(smoke, tmp_path):
     """A checkout with fig4's committed results but no run folders does not train fig4's DAgger run again."""
     out = tmp_path / "out"

@@ -183,7 +183,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         return 0
     results = reproduce(options.experiment, options.tasks, options.seeds, options.budget, options.out,
                         executor=os.environ.get(EXECUTOR_VARIABLE) or "local", gpus_per_run=options.gpus_per_run,
-                        views=options.views)
+                        views=options.views, names=options.runs)
     for result in results:
         print(describe_result(result))
     for path in plot_reproduction(options.out):

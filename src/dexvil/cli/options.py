@@ -165,6 +165,9 @@ class ReproduceOptions:
     views: tuple[str, ...] = field(default=TABLE1_CAMERAS, metadata={"nargs": "+", "metavar": "VIEW"})
     """table1: the views to run, of view_1 … view_5, vil_camera, view_3_no_table, view_5_no_table (the table
     shows every view run so far in --out)"""
+    runs: tuple[str, ...] = field(default=(), metadata={"nargs": "+", "metavar": "RUN"})
+    """only these runs of the experiment (fig4: bc, dagger, visual-rl; fig5: touch, no-touch; table1:
+    VIEW/touch, VIEW/no-touch; few-demo: e.g. diffusion, act/no-touch; randomized: all, held-out) (default: all)"""
     budget: str = field(default="cpu", metadata={"choices_from": "dexvil.experiments.plan:budget_names"})
     """smoke: seconds (CI); cpu: about an hour per figure and task on 2 cores; cpu-long: the paper's setting at
     64², hours per task on 2 cores; paper: the authors' settings (GPU)"""

@@ -47,8 +47,9 @@ from dexvil.experiments.plots import contact_sheet
 
 def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, out: Path,
               progress: bool = True, executor: str = "local", gpus_per_run: float = 0.0,
-              views: tuple[str, ...] = TABLE1_CAMERAS) -> list[dict]:
-    """Run (or resume) every run of `experiment` (table1: on `views`); returns their results.
+              views: tuple[str, ...] = TABLE1_CAMERAS, names: tuple[str, ...] = ()) -> list[dict]:
+    """Run (or resume) every run of `experiment` (table1: on `views`), or only those called `names` (fig4's
+    `dagger`, say); returns their results.
 
     Locally the runs go one after another in this process. `executor="ray"` hands every unfinished run at
     once to a Ray actor that declares the budget's worker CPUs and `gpus_per_run` GPUs (its rollouts use local
@@ -58,6 +59,11 @@ def reproduce(experiment: str, tasks: tuple[str, ...], seeds: int, budget: str, 
     if budget not in BUDGETS:
         raise ConfigError(f"Unknown budget {budget!r}: choose one of {', '.join(BUDGETS)}.")
     runs = plan(experiment, tasks, seeds, BUDGETS[budget].rl_seeds, views)
+    if names:
+        known = list(dict.fromkeys(spec.name for spec in runs))
+        if unknown := [name for name in names if name not in known]:
+            raise ConfigError(f"Unknown run {unknown[0]!r} of {experiment}: choose from {', '.join(known)}.")
+        runs = [spec for spec in runs if spec.name in names]
     if experiment == "table1":
         _table1_views_sheet(BUDGETS[budget].for_task("pen"), Path(out))
     todo = [spec for spec in runs if not (spec.folder(out) / RESULT).is_file()]
