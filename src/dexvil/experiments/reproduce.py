@@ -311,8 +311,9 @@ def collect_few_demos(task: str, seed: int, budget: Budget, root: Path) -> Path:
     return path
 
 
-_SECONDS_PER_ITERATION = 50
-"""A rough PPO iteration (1,024 env steps at 64², 2 environments, 2 cores): only sets how often it is evaluated."""
+_SECONDS_PER_ITERATION = 9
+"""A rough PPO iteration (1,024 env steps at 64², 2 environments, 2 cores; door's wall-matched run: 344 in 3,042 s):
+only sets how often it is evaluated, about five times."""
 
 
 def _dagger_minutes(spec: RunSpec, root: Path) -> float:
