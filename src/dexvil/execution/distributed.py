@@ -84,6 +84,8 @@ def _run_rank(rank: int, entry: Callable[[Sequence[str]], int], argv: list[str],
     os.environ.update({_RENDEZVOUS: rendezvous, "WORLD_SIZE": str(world), "RANK": str(rank), "LOCAL_RANK": str(rank)})
     status = entry(argv)
     if dist.is_initialized():
+        # Tear down together: a rank that left gloo while rank 0 still wrote its result once aborted (SIGABRT) on exit.
+        dist.barrier()
         dist.destroy_process_group()
     if status:
         raise SystemExit(status)
