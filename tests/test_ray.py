@@ -13,7 +13,7 @@ ray = pytest.importorskip("ray")
 
 from dexvil.core.errors import WorkerError
 from dexvil.execution.executors import Resources
-from dexvil.execution.workers import get_executor, run_jobs
+from dexvil.execution.workers import compute_threads, get_executor, run_jobs
 from dexvil.experts import load_expert
 from dexvil.sim.rollout import EnvConfig, run_episodes
 
@@ -37,7 +37,8 @@ def raise_on_2(env, marker_dir, key):
 
 
 def what_this_actor_has(env, context, key):
-    return env, ray.get_runtime_context().get_assigned_resources(), os.environ.get("DEXVIL_EXECUTOR")
+    return (env, ray.get_runtime_context().get_assigned_resources(), os.environ.get("DEXVIL_EXECUTOR"),
+            compute_threads())
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -76,7 +77,8 @@ def test_each_actor_declares_its_resources_and_runs_nested_jobs_locally(monkeypa
     monkeypatch.setenv("DEXVIL_EXECUTOR", "ray")  # this process's choice; inside the actors it is local
     on_ray = get_executor(workers=2, resources=Resources(cpus=1, gpus=0.5))
     results = dict(on_ray.map(what_this_actor_has, [("door", 0), ("pen", 1)]))
-    assert results == dict.fromkeys([("door", 0), ("pen", 1)], (None, {"CPU": 1.0, "GPU": 0.5}, "local"))
+    # One thread for training on its 1 CPU, not one per core of the node: actors that share a node do not contend.
+    assert results == dict.fromkeys([("door", 0), ("pen", 1)], (None, {"CPU": 1.0, "GPU": 0.5}, "local", 1))
 
 
 def test_actors_left_without_work_free_their_resources_for_the_waiting_ones():
@@ -86,7 +88,7 @@ def test_actors_left_without_work_free_their_resources_for_the_waiting_ones():
     runner.start()
     runner.join(timeout=180)  # a thread: a timeout signal cannot interrupt ray.wait
     assert not runner.is_alive(), "the actors waiting for CPUs never started"
-    assert results == dict.fromkeys("abc", (None, {"CPU": 2.0}, "local"))
+    assert results == dict.fromkeys("abc", (None, {"CPU": 2.0}, "local", 2))
 
 
 def test_a_sweep_runs_as_ray_tasks_retries_failures_and_resumes(tmp_path, capsys):

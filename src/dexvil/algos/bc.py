@@ -38,7 +38,7 @@ from dexvil.data.hdf5 import DatasetError, episode_lengths, open_hdf5
 from dexvil.execution.devices import resolve_device
 from dexvil.execution.distributed import join_group
 from dexvil.execution.memory import keep_freed_memory
-from dexvil.execution.workers import available_cores
+from dexvil.execution.workers import compute_threads
 from dexvil.networks.augment import augment_batch
 from dexvil.networks.policy import build_model, has_checkpoint, load_model, load_training_state
 
@@ -148,7 +148,7 @@ def _device_and_group(config: TrainConfig) -> tuple[torch.device, Any]:
     if config.batch_size % group.world:
         raise ConfigError(f"--batch-size {config.batch_size} must be a multiple of the {group.world} DDP processes.")
     if device.type == "cpu":
-        torch.set_num_threads(max(1, available_cores() // group.world))
+        torch.set_num_threads(max(1, compute_threads() // group.world))
         keep_freed_memory()  # no page faults for every step's activations
     return device, group
 

@@ -39,7 +39,7 @@ from dexvil.core.errors import DexvilError
 from dexvil.core.tasks import FRAME_SIZE
 from dexvil.execution.devices import resolve_device
 from dexvil.execution.memory import keep_freed_memory
-from dexvil.execution.workers import available_cores
+from dexvil.execution.workers import compute_threads
 from dexvil.networks.models import VisuomotorPolicy
 from dexvil.networks.policy import load_training_state
 
@@ -214,7 +214,7 @@ def _ppo(venv: VecNormalize, model_config: ModelConfig, config: RLConfig, device
                      "net_arch": {"pi": [hidden], "vf": [hidden]}, "activation_fn": nn.Tanh,
                      "share_features_extractor": True, "normalize_images": False}
     if device.type == "cpu":
-        torch.set_num_threads(available_cores())
+        torch.set_num_threads(compute_threads())
         keep_freed_memory()
     ppo = PPO("MultiInputPolicy", venv, n_steps=config.n_steps, batch_size=config.batch_size,
               n_epochs=config.n_epochs, learning_rate=config.lr, gamma=config.gamma, gae_lambda=config.gae_lambda,

@@ -54,6 +54,13 @@ def available_cores() -> int:
         return os.cpu_count() or 1
 
 
+def compute_threads() -> int:
+    """Threads for this process's tensor maths: $OMP_NUM_THREADS where it is set (Ray sets it to the CPUs it gave a
+    task, so tasks that share a node do not oversubscribe it), else every core this process may run on."""
+    granted = os.environ.get("OMP_NUM_THREADS", "")
+    return int(granted) if granted.isdecimal() and int(granted) > 0 else available_cores()
+
+
 def report_above(bar: Any) -> Callable[[str], None]:
     """An `on_failure` that prints above a tqdm bar, on stderr."""
     return lambda message: bar.write(message, file=sys.stderr)
