@@ -35,7 +35,7 @@ def _ms_per_step(run: Path) -> list[float]:
 
 def _train_together(dataset: Path, folder: Path, runs: int, epochs: int, threads: int | None) -> list[float]:
     """Start `runs` trainings at once (threads: $OMP_NUM_THREADS, None for unset); their epochs' ms per step."""
-    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}
+    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"} | {"TQDM_DISABLE": "1"}
     if threads is not None:
         env["OMP_NUM_THREADS"] = str(threads)
     outs = [folder / f"run{index}" for index in range(runs)]
