@@ -28,9 +28,7 @@ from dexvil.jobs.collect import CollectConfig, collect
 def _ms_per_step(run: Path) -> list[float]:
     """Each epoch's training time per gradient step after the first epoch (warm-up), in ms."""
     lines = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
-    previous = [{"train_seconds": 0.0, "step": 0}, *lines]
-    return [1e3 * (b["train_seconds"] - a["train_seconds"]) / (b["step"] - a["step"])
-            for a, b in zip(previous[1:], lines[1:])]
+    return [1e3 * (b["train_seconds"] - a["train_seconds"]) / (b["step"] - a["step"]) for a, b in zip(lines, lines[1:])]
 
 
 def _train_together(dataset: Path, folder: Path, runs: int, epochs: int, threads: int | None) -> list[float]:
@@ -65,10 +63,9 @@ def main() -> None:
         measured: dict[str, list[float]] = {"alone, every core": [], f"{args.runs} at once, every core each": [],
                                             f"{args.runs} at once, {share} thread(s) each": []}
         for repeat in range(args.repeats):
-            for (name, times), (runs, threads) in zip(measured.items(), [(1, None), (args.runs, None),
-                                                                         (args.runs, share)], strict=True):
-                times += _train_together(dataset, folder / f"{repeat}-{len(times)}-{runs}-{threads}", runs,
-                                         args.epochs, threads)
+            settings = [(1, None), (args.runs, None), (args.runs, share)]
+            for index, (times, (runs, threads)) in enumerate(zip(measured.values(), settings, strict=True)):
+                times += _train_together(dataset, folder / f"{repeat}-{index}", runs, args.epochs, threads)
     print(f"\nBC on {args.episodes} door episodes at {args.size}², batch 64, {cores} cores, "
           f"median of epochs 2-{args.epochs} over the runs and {args.repeats} repeats")
     alone = statistics.median(measured["alone, every core"])
