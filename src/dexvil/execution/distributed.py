@@ -10,6 +10,7 @@ through a file (no port to pick, so none to lose to another process in between).
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -84,9 +85,10 @@ def _run_rank(rank: int, entry: Callable[[Sequence[str]], int], argv: list[str],
     os.environ.update({_RENDEZVOUS: rendezvous, "WORLD_SIZE": str(world), "RANK": str(rank), "LOCAL_RANK": str(rank)})
     status = entry(argv)
     if dist.is_initialized():
-        # Tear down together: a rank that left gloo while rank 0 still wrote its result once aborted (SIGABRT) on exit.
-        dist.barrier()
-        dist.destroy_process_group()
-    if status:
-        raise SystemExit(status)
-
+        dist.barrier()  # every rank's work is written: leave together
+    # Leave without tearing gloo down: its C++ threads aborted a rank on CI (SIGABRT, "terminate called without an
+    # active exception") both when it left alone and after a barrier, in destroy_process_group or the interpreter's
+    # teardown. The process ends here, so there is nothing left for that teardown to free.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
