@@ -29,8 +29,10 @@ from dexvil.experiments.plan import (
 SUMMARY = "summary.md"
 HEADER = ("| experiment | task | run | paper | dexvil, test | per seed | expert, same episodes | student ÷ expert "
           "| validation, seeds 100000+ | seeds | frames | trajectories, gradient steps | wall time per seed |")
-COMPARISONS = (("fig4", "dagger", "bc", "DAgger", "BC"), ("fig5", "touch", "no-touch", "touch", "no touch"))
-"""The paper's claims A > B: (experiment, run A, run B, A's and B's names in prose)."""
+COMPARISONS = (("fig4", "", "dagger", "bc", "DAgger", "BC"), ("fig5", "", "touch", "no-touch", "touch", "no touch"),
+               *(("table1", f" {view}", f"{view}/touch", f"{view}/no-touch", "touch", "no touch")
+                 for view in TABLE1_CAMERAS))
+"""The paper's claims A > B: (experiment, what else names the cell, run A, run B, A's and B's names in prose)."""
 
 
 def paper_rows() -> list[tuple[str, str, str, str]]:
@@ -110,10 +112,11 @@ def _joined(values: Iterable[str]) -> str:
 
 
 def comparisons(results: Sequence[dict]) -> list[str]:
-    """The paper's claims (DAgger > BC, touch > no touch), one line per task, each from the paired difference on
-    the same episodes: the test episodes where both cells have them, else the validation ones (named)."""
+    """The paper's claims (DAgger > BC, touch > no touch, in Table I from every view), one line per task, each from
+    the paired difference on the same episodes: the test episodes where both cells have them, else the validation
+    ones (named)."""
     lines = []
-    for experiment, a_name, b_name, a_prose, b_prose in COMPARISONS:
+    for experiment, label, a_name, b_name, a_prose, b_prose in COMPARISONS:
         for task in sorted({r["task"] for r in results if r["experiment"] == experiment}):
             a, b = ([r for r in results if (r["experiment"], r["task"], r["name"]) == (experiment, task, name)]
                     for name in (a_name, b_name))
@@ -122,7 +125,7 @@ def comparisons(results: Sequence[dict]) -> list[str]:
                     matrices = [episode_matrix([r["per_episode"][split] for r in runs]) for runs in (a, b)]
                     if matrices[0].shape[1] == matrices[1].shape[1]:
                         claim = wording(paired_difference(*matrices), a_prose, b_prose)
-                        lines.append(f"- {experiment} {task}, {split} episodes ({matrices[0].shape[1]}; "
+                        lines.append(f"- {experiment} {task}{label}, {split} episodes ({matrices[0].shape[1]}; "
                                      f"{len(a)} and {len(b)} seeds): {claim}")
                         break
     return lines
