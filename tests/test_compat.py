@@ -4,6 +4,7 @@ import json
 import shutil
 from pathlib import Path
 
+import pytest
 import torch
 
 from dexvil.algos import algorithm_options, trainer_options
@@ -64,11 +65,14 @@ def test_every_committed_result_file_loads_and_plots(tmp_path):
         assert root / "summary.md" in plot_reproduction(root)
 
 
-def test_the_experiments_page_summary_is_the_one_the_committed_cpu_long_results_give(tmp_path):
-    summary = write_summary(read_results(DOCS_RESULTS / "cpu-long"), tmp_path / "summary.md").read_text()
-    table = [line for line in summary.splitlines() if line.startswith("|")]
+@pytest.mark.parametrize("sweep", ["cpu-long", "final"])
+def test_the_experiments_page_summary_is_the_one_the_committed_results_give(sweep, tmp_path):
+    summary = write_summary(read_results(DOCS_RESULTS / sweep), tmp_path / "summary.md").read_text()
+    assert summary == (DOCS_RESULTS / sweep / "summary.md").read_text(), f"dexvil plot docs/results/{sweep}"
+    blocks = [block for block in summary.split("\n\n") if block.startswith(("|", "- "))]  # the table, the claims
     page = (DOCS_RESULTS.parent / "experiments.md").read_text()
-    assert len(table) == 34 and "\n".join(table) in page, "copy docs/results/cpu-long/summary.md's table"
+    assert len(blocks) == 2 and all(block.strip() in page for block in blocks), \
+        f"copy docs/results/{sweep}/summary.md's table and claims into docs/experiments.md"
 
 
 def test_config_of_an_old_bc_run_gives_its_settings_and_asks_for_the_dataset_it_did_not_record(door_dataset, tmp_path,
