@@ -1,6 +1,8 @@
 """Data-parallel BC with torch DDP: gloo, 2 CPU processes, against one process with the same global batch."""
 
 import json
+import subprocess
+import sys
 
 import torch
 from ddp_entry import train
@@ -74,3 +76,15 @@ def test_global_batch_must_split_evenly(door_dataset, tmp_path, capsys):
     assert main(["train", "--dataset", str(door_dataset), "--out", str(tmp_path / "odd"), "--batch-size", "63",
                  "--epochs", "1", "--ddp", "2"]) == 2
     assert "must be a multiple of the 2 DDP processes" in capsys.readouterr().err
+
+
+def test_torchrun_runs_dexvil_train_as_a_group_and_rank_0_alone_reports(door_dataset, tmp_path):
+    out = tmp_path / "torchrun"
+    command = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node", "2",
+               "-m", "dexvil", "train", "bc", "--dataset", str(door_dataset), "--out", str(out), "--epochs", "2",
+               "--batch-size", "64", "--eval-episodes", "0"]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.count(f"{out}: 2 epochs") == 1, done.stdout
+    assert [json.loads(line)["epoch"] for line in (out / "metrics.jsonl").read_text().splitlines()] == [1, 2]
+    assert load_model(out)[1].config.batch_norm

@@ -72,7 +72,12 @@ def train_command(args: argparse.Namespace) -> int:
                               "processes.")
         return launch(args.entry_point, _without_option(args.argv, "--ddp"), args.ddp)
     result = train_run(run, Path(args.out), resume=args.resume)
-    print(f"{result.run}: {result.describe()}")
+    if os.environ.get("RANK", "0") == "0":
+        print(f"{result.run}: {result.describe()}")
+    if int(os.environ.get("WORLD_SIZE", "1")) > 1:  # a rank of torchrun's group or of --ddp's
+        from dexvil.execution.distributed import leave_group
+
+        leave_group(0)
     return 0
 
 

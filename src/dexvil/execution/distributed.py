@@ -15,6 +15,7 @@ import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NoReturn
 
 import torch
 import torch.distributed as dist
@@ -83,12 +84,19 @@ def launch(entry: Callable[[Sequence[str]], int], argv: Sequence[str], processes
 
 def _run_rank(rank: int, entry: Callable[[Sequence[str]], int], argv: list[str], world: int, rendezvous: str) -> None:
     os.environ.update({_RENDEZVOUS: rendezvous, "WORLD_SIZE": str(world), "RANK": str(rank), "LOCAL_RANK": str(rank)})
-    status = entry(argv)
-    if dist.is_initialized():
-        dist.barrier()  # every rank's work is written: leave together
-    # Leave without tearing gloo down: its C++ threads aborted a rank on CI (SIGABRT, "terminate called without an
-    # active exception") both when it left alone and after a barrier, in destroy_process_group or the interpreter's
-    # teardown. The process ends here, so there is nothing left for that teardown to free.
+    leave_group(entry(argv))
+
+
+def leave_group(status: int) -> NoReturn:
+    """End this process, a rank of a training group (torchrun's or `launch`'s), with `status`: at once where it
+    failed (the launcher stops the others), else once every rank's work is written.
+
+    It leaves without tearing gloo down: its C++ threads aborted a rank on CI (SIGABRT, "terminate called without an
+    active exception") both when it left alone and after a barrier, in destroy_process_group or the interpreter's
+    teardown. The process ends here, so there is nothing left for that teardown to free.
+    """
+    if status == 0 and dist.is_initialized():
+        dist.barrier()
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(status)
