@@ -203,6 +203,8 @@ def _check_table1(out, views):
         assert [cell.endswith(", n=1)") for cell in cells] == [view in views for view in columns], row
         assert all(cell == "–" for cell, view in zip(cells, columns, strict=True) if view not in views)
     assert (out / "table1" / "pen" / "views.png").stat().st_size > 5_000
+    for touch in ("touch", "no-touch"):  # each view's validation curve
+        assert (out / "table1" / f"table1_pen_{touch}.png").stat().st_size > 5_000
     for view in views:
         for touch in ("touch", "no-touch"):
             result = json.loads((out / "table1" / "pen" / view / touch / "seed0" / "result.json").read_text())

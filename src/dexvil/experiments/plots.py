@@ -119,8 +119,9 @@ def plot_dagger_curve(run: Path, out: Path | None = None) -> Path:
 
 
 def plot_reproduction(root: Path) -> list[Path]:
-    """Fig. 4 and Fig. 5 PNGs per task, Table I and the summary beside the paper as markdown, from the result.json
-    files under `root`; the robustness table and figure where `root` has scored cells."""
+    """Fig. 4 and Fig. 5 PNGs per task, Table I (markdown, and its views' curves with and without touch) and the
+    summary beside the paper as markdown, from the result.json files under `root`; the robustness table and figure
+    where `root` has scored cells."""
     from dexvil.experiments.plan import read_results
     from dexvil.experiments.robustness import scored_cells, write_robustness
     from dexvil.experiments.summary import SUMMARY, write_summary
@@ -138,6 +139,11 @@ def plot_reproduction(root: Path) -> list[Path]:
     table = [r for r in results if r["experiment"] == "table1"]
     if table:
         written.append(_write_table1(table, Path(root) / "table1" / "table1.md"))
+    for touch in ("touch", "no-touch"):  # each view's validation curve, with touch and without
+        views = [r for r in table if r["name"].endswith(f"/{touch}")]
+        if views:
+            written.append(_plot_curves(views, Path(root) / "table1" / f"table1_pen_{touch}.png",
+                                        f"table1: pen, {touch.replace('-', ' ')}"))
     written.append(write_summary(results, Path(root) / SUMMARY))
     if scored_cells(root):
         written += write_robustness(root)
@@ -172,12 +178,14 @@ def _plot_curves(runs: list[dict], out: Path, title: str, x_key: str = "trajecto
                 rate, (low, high), _ = final
                 axis.errorbar([x[-1]], [rate], yerr=[[rate - low], [high - rate]], fmt="D", color=line.get_color(),
                               capsize=3, markersize=5)
-    if x_key == "trajectories":  # visual RL's thousands of episodes beside imitation's tens to hundreds
+    low, high = axes[0].dataLim.intervalx
+    spans_decades = x_key == "trajectories" and low > 0 and high / low > 20
+    if spans_decades:  # visual RL's thousands of episodes beside imitation's tens to hundreds
         axes[0].set_xscale("log")
         axes[0].xaxis.set_major_formatter(ticker.ScalarFormatter())
         axes[0].xaxis.set_minor_formatter(ticker.NullFormatter())
-    return _save_success_pair(figure, axes, ({"epoch": "epochs", "trajectories": "trajectories (log scale)"}
-                                             .get(x_key, x_key), "wall time (s)"),
+    x_label = {"epoch": "epochs", "trajectories": "trajectories (log scale)" if spans_decades else "trajectories"}
+    return _save_success_pair(figure, axes, (x_label.get(x_key, x_key), "wall time (s)"),
                               f"{title}: per-round mean, band: range over seeds (one seed: Wilson 95 %); "
                               "◆ final student (test episodes where scored)", out)
 
