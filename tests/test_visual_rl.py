@@ -1,6 +1,7 @@
 """The visual RL baseline: PPO on the student's network, exported as a `VisuomotorPolicy` run."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -92,11 +93,11 @@ def test_cli_visual_rl_then_eval(tmp_path, capsys):
 
 def test_ctrl_c_during_ppo_keeps_the_last_iteration_and_resume_continues(tmp_path, start_cli):
     out = tmp_path / "interrupted"
-    argv = [sys.executable, "-m", "dexvil", "train", "visual-rl", "--task", "door", "--size", "32", "--envs", "1",
-            "--n-steps", "32", "--batch-size", "32", "--ppo-epochs", "1", "--out", str(out)]
+    argv = [sys.executable, "-m", "dexvil", "train", "visual-rl", "--task", "door", "--size", "32", "--envs", "2",
+            "--n-steps", "16", "--batch-size", "32", "--ppo-epochs", "1", "--out", str(out)]
     process, lines, reader = start_cli([*argv, "--timesteps", "100000"])
     wait_for_line(process, lines, "| 64/100000", timeout=400)  # two PPO iterations, two checkpoints
-    process.send_signal(signal.SIGINT)
+    os.killpg(process.pid, signal.SIGINT)  # as a terminal's Ctrl-C: to the env worker processes too
     assert process.wait(timeout=120) == 130, "".join(lines)
     reader.join(timeout=10)
     text = "".join(lines)

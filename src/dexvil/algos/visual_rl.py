@@ -16,6 +16,7 @@ optimizer.pt, read weights-only). Rerunning with `resume=True` continues.
 
 from __future__ import annotations
 
+import signal
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -194,12 +195,17 @@ def _make_env(env: EnvConfig):
     return RecordEpisodeStatistics(ShapedReward(env_from_config(env)))
 
 
-def _env_factory(env: EnvConfig):
-    return lambda: _make_env(env)
+def _env_factory(env: EnvConfig, in_worker: bool):
+    def make():
+        if in_worker:  # a terminal's Ctrl-C reaches the whole process group: the main process stops the workers
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        return _make_env(env)
+
+    return make
 
 
 def _vec_env(env: EnvConfig, config: RLConfig) -> VecNormalize:
-    factories = [_env_factory(env) for _ in range(config.envs)]
+    factories = [_env_factory(env, in_worker=config.envs > 1) for _ in range(config.envs)]
     venv = SubprocVecEnv(factories, start_method="spawn") if config.envs > 1 else DummyVecEnv(factories)
     keys = [_PROPRIO] if env.proprio else []
     return VecNormalize(venv, norm_obs=bool(keys), norm_obs_keys=keys or None, norm_reward=True,
