@@ -72,9 +72,11 @@ def train_command(args: argparse.Namespace) -> int:
                               "processes.")
         return launch(args.entry_point, _without_option(args.argv, "--ddp"), args.ddp)
     result = train_run(run, Path(args.out), resume=args.resume)
-    if os.environ.get("RANK", "0") == "0":
+    import torch.distributed as dist
+
+    if not dist.is_initialized() or dist.get_rank() == 0:
         print(f"{result.run}: {result.describe()}")
-    if int(os.environ.get("WORLD_SIZE", "1")) > 1:  # a rank of torchrun's group or of --ddp's
+    if dist.is_initialized():  # a rank of torchrun's group or of --ddp's
         from dexvil.execution.distributed import leave_group
 
         leave_group(0)
