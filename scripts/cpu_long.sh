@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# The paper's Fig. 4, Fig. 5 and Table I at the cpu-long budget, then the domain-randomised students and the
-# robustness table, resumable across machines and sessions; every final student scored once on the test seeds
-# of docs/protocol.md.
+# The paper's Fig. 4, Fig. 5 and Table I at the cpu-long budget, then the domain-randomised students, the
+# robustness table and the 10-demonstration protocol (`few-demo`, at its own `FewDemo` budget; pen's demonstrations
+# come from cpu-long's pen teacher, hand_vil_cp), resumable across machines and sessions; every final student
+# scored once on the test seeds of docs/protocol.md.
 #
 #   scripts/cpu_long.sh [OUT]        # default OUT: results-cpu-long (git-ignored)
 #   scripts/cpu_long.sh OUT "fig4 --tasks relocate --seeds 1 --runs dagger" …   # only these sweeps, in this order
@@ -54,3 +55,8 @@ for seeds in 1 2 3; do
 done
 sweep table1 --seeds 1  # its vil_camera cells are fig5's runs
 sweep randomized --tasks door pen --seeds 1  # DAgger under every visual shift, and with table_texture held out
+# Today's 10-demonstration protocol: the three policy classes a seed at a time over the four tasks, then the ablations
+for seeds in 1 2 3; do
+    sweep few-demo --tasks door hammer pen relocate --seeds "$seeds" --runs visuomotor diffusion act
+done
+sweep few-demo --tasks door hammer pen relocate --seeds 1

@@ -7,7 +7,7 @@ a run of the few-demo sweep in FEW (`dexvil reproduce few-demo --out FEW`), resu
 
 1. seed 0's 10 demonstrations (FEW/few-demo/TASK/demos/seed0.hdf5, collected as the sweep collects them when
    missing), exported with `dexvil dataset export --format lerobot`;
-2. LeRobot's own training script `lerobot-train` for the gradient steps of the sweep's `cpu` budget (its epochs
+2. LeRobot's own training script `lerobot-train` for the gradient steps of the sweep's `cpu-long` budget (its epochs
    over these demonstrations at its batch size), a checkpoint wherever the sweep's runs are evaluated, resumed
    from the last checkpoint when rerun;
 3. every checkpoint rolled out by dexvil's evaluation on the validation episodes the sweep's runs are evaluated
@@ -138,7 +138,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", required=True)
     parser.add_argument("--sweep", type=Path, required=True, help="the few-demo sweep's --out")
-    parser.add_argument("--budget", default="cpu", choices=sorted(BUDGETS),
+    parser.add_argument("--budget", default="cpu-long", choices=sorted(BUDGETS),
                         help="the few-demo budget whose demonstrations, steps, evaluations and test episodes to take")
     parser.add_argument("--down-dims", default="64,128,256",
                         help="the U-Net's channels (default: dexvil's diffusion policy's; LeRobot's: 512,1024,2048)")
