@@ -139,6 +139,20 @@ def test_train_config_repeats_a_run_and_flags_override_it(door_dataset, tmp_path
     assert "is a bc run, not dagger" in capsys.readouterr().err
 
 
+def test_resume_alone_continues_a_run_with_its_own_settings(door_dataset, tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["train", "bc", "--dataset", str(door_dataset), "--out", str(run), "--epochs", "1",
+                 "--batch-size", "32", "--no-touch", "--seed", "3", "--workers", "1"]) == 0
+    stored = json.loads((run / "config.json").read_text())
+    # Neither the algorithm nor the dataset named: both, and every other setting, are the run's own.
+    assert main(["train", "--resume", "--out", str(run), "--epochs", "2"]) == 0
+    assert json.loads((run / "config.json").read_text())["train"] == {**stored["train"], "epochs": 2}
+    assert [json.loads(line)["epoch"] for line in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2]
+    capsys.readouterr()
+    assert main(["train", "bc", "--resume", "--out", str(tmp_path / "none")]) == 2  # nothing there to resume
+    assert "--dataset is required (or give --config, or --resume a run in --out)" in capsys.readouterr().err
+
+
 def test_the_removed_algo_flag_names_the_subcommand_instead(door_dataset, tmp_path, capsys):
     for argv in (["--algo", "dagger"], ["--algo=dagger"]):
         assert main(["train", *argv, "--task", "door", "--out", str(tmp_path / "old")]) == 2

@@ -83,7 +83,7 @@ def test_config_of_an_old_bc_run_gives_its_settings_and_asks_for_the_dataset_it_
     train = {"epochs": 1, "batch_size": 32, "lr": 0.001, "seed": 5, "eval_episodes": 0}
     (old / "config.json").write_text(json.dumps({**OLD_CONFIG, "model": model, "train": train}))
     assert main(["train", "--config", str(old), "--out", str(tmp_path / "x")]) == 2
-    assert "--dataset is required (or give --config)" in capsys.readouterr().err
+    assert "--dataset is required (or give --config" in capsys.readouterr().err
     again = tmp_path / "again"
     assert main(["train", "--config", str(old / "config.json"), "--dataset", str(door_dataset), "--out", str(again),
                  "--workers", "1"]) == 0

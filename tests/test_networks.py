@@ -37,18 +37,19 @@ def test_the_schedule_and_ddim_match_diffusers():
     np.testing.assert_allclose(betas.numpy(), reference.betas.numpy(), rtol=1e-5)
     alphas_cumprod = torch.cumprod(1 - betas, 0).float()
 
-    ddim = diffusers.DDIMScheduler(num_train_timesteps=100, beta_schedule="squaredcos_cap_v2", clip_sample=True,
-                                   set_alpha_to_one=True, steps_offset=0, prediction_type="epsilon")
-    ddim.set_timesteps(10)
-    levels = ddim_timesteps(100, 10)
-    assert levels == ddim.timesteps.tolist()
-    generator = torch.Generator().manual_seed(0)
-    ours = theirs = torch.randn(2, 3, 4, generator=generator)
-    for t, previous in zip(levels, [*levels[1:], -1]):
-        noise = torch.randn(2, 3, 4, generator=generator)  # a stand-in for the network's prediction
-        ours = ddim_step(noise, t, previous, ours, alphas_cumprod, 1.0)
-        theirs = ddim.step(noise, t, theirs).prev_sample
-        torch.testing.assert_close(ours, theirs, rtol=1e-4, atol=1e-5)
+    for prediction in ("epsilon", "sample"):  # the network predicts the noise, or the clean sample
+        ddim = diffusers.DDIMScheduler(num_train_timesteps=100, beta_schedule="squaredcos_cap_v2", clip_sample=True,
+                                       set_alpha_to_one=True, steps_offset=0, prediction_type=prediction)
+        ddim.set_timesteps(10)
+        levels = ddim_timesteps(100, 10)
+        assert levels == ddim.timesteps.tolist()
+        generator = torch.Generator().manual_seed(0)
+        ours = theirs = torch.randn(2, 3, 4, generator=generator)
+        for t, previous in zip(levels, [*levels[1:], -1]):
+            output = torch.randn(2, 3, 4, generator=generator)  # a stand-in for the network's prediction
+            ours = ddim_step(output, t, previous, ours, alphas_cumprod, 1.0, prediction)
+            theirs = ddim.step(output, t, theirs).prev_sample
+            torch.testing.assert_close(ours, theirs, rtol=1e-4, atol=1e-5)
 
 
 def test_chunk_options_are_checked():

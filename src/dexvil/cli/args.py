@@ -173,10 +173,10 @@ def build(cls: type, namespace: argparse.Namespace, *, overrides: Mapping[str, A
             continue  # left to the dataclass's default (a field this command does not show)
         value = getattr(namespace, name)
         if value is None and field.default is MISSING and field.default_factory is MISSING:
-            raise argparse.ArgumentTypeError(f"--{name.replace('_', '-')} is required (or give --config)")
+            raise argparse.ArgumentTypeError(_required(name))
         if value is None and (field.metadata.get("repeat") or "nargs" in field.metadata):
             if field.default is MISSING:
-                raise argparse.ArgumentTypeError(f"--{name.replace('_', '-')} is required (or give --config)")
+                raise argparse.ArgumentTypeError(_required(name))
             continue  # not given: the field's default
         if isinstance(value, list):
             value = tuple(value)
@@ -234,3 +234,7 @@ def _base(hint: Any) -> Any:
 
 def _is_mapping(hint: Any) -> bool:
     return typing.get_origin(hint) in (Mapping, dict) or hint in (Mapping, dict)
+
+
+def _required(name: str) -> str:
+    return f"--{name.replace('_', '-')} is required (or give --config, or --resume a run in --out)"

@@ -25,7 +25,7 @@ from dexvil.cli.options import (
     RenderOptions,
     ReproduceOptions,
 )
-from dexvil.cli.train import add_train_parser, config_defaults, named_algorithm
+from dexvil.cli.train import add_train_parser, config_defaults, named_algorithm, stored_settings
 from dexvil.core.choices import GLBackend, names
 from dexvil.core.config import CollectConfig
 from dexvil.core.errors import ConfigError, DexvilError
@@ -44,8 +44,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser = _parser()
         argv = named_algorithm(argv)
         args = parser.parse_args(argv)
-        if getattr(args, "config", None):
-            parser.algorithm_parsers[args.algorithm].set_defaults(**config_defaults(args.config, args.algorithm))
+        stored = stored_settings(args)
+        if stored:
+            parser.algorithm_parsers[args.algorithm].set_defaults(**config_defaults(stored, args.algorithm))
             args = parser.parse_args(argv)
     except DexvilError as error:
         print(f"dexvil: error: {error}", file=sys.stderr)

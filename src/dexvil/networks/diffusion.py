@@ -1,7 +1,8 @@
 """Diffusion policy (Chi et al., RSS 2023): a chunk of actions denoised by a 1-D temporal U-Net, conditioned
 (FiLM) on the shared observation encoder's fused frame, proprio and touch features.
 
-Training is DDPM noise prediction over `train_timesteps` noise levels of the squared-cosine schedule;
+Training is DDPM noise prediction (or, `prediction="sample"`, clean-chunk prediction, as 3D Diffusion Policy
+trains) over `train_timesteps` noise levels of the squared-cosine schedule;
 acting runs `inference_steps` deterministic DDIM steps from Gaussian noise, clipping each predicted clean
 chunk to the env's action box. Actions are learned in that box as the env executes them (`BoxActions`),
 which is what Chi et al.'s min-max normalisation maps them to.
@@ -41,14 +42,18 @@ def ddim_timesteps(train_steps: int, inference_steps: int) -> list[int]:
     return [i * ratio for i in reversed(range(inference_steps))]
 
 
-def ddim_step(noise: torch.Tensor, t: int, previous: int, sample: torch.Tensor, alphas_cumprod: torch.Tensor,
-              clip: float) -> torch.Tensor:
-    """The deterministic DDIM update (η = 0) from level `t` to `previous` (−1: the clean sample), the
-    predicted clean sample clipped to ±`clip` (diffusers' DDIMScheduler with set_alpha_to_one)."""
+def ddim_step(output: torch.Tensor, t: int, previous: int, sample: torch.Tensor, alphas_cumprod: torch.Tensor,
+              clip: float, prediction: str = "epsilon") -> torch.Tensor:
+    """The deterministic DDIM update (η = 0) from level `t` to `previous` (−1: the clean sample), from the
+    network's `output` (its noise or its clean sample, as `prediction` says), the predicted clean sample clipped
+    to ±`clip` (diffusers' DDIMScheduler with set_alpha_to_one)."""
     alpha = alphas_cumprod[t]
     alpha_previous = alphas_cumprod[previous] if previous >= 0 else alphas_cumprod.new_ones(())
-    clean = ((sample - (1 - alpha).sqrt() * noise) / alpha.sqrt()).clamp(-clip, clip)
-    return alpha_previous.sqrt() * clean + (1 - alpha_previous).sqrt() * noise
+    if prediction == "epsilon":
+        noise, clean = output, (sample - (1 - alpha).sqrt() * output) / alpha.sqrt()
+    else:
+        noise, clean = (sample - alpha.sqrt() * output) / (1 - alpha).sqrt(), output
+    return alpha_previous.sqrt() * clean.clamp(-clip, clip) + (1 - alpha_previous).sqrt() * noise
 
 
 class _StepEmbedding(nn.Module):
@@ -137,8 +142,8 @@ class DiffusionPolicy(BoxActions, FrameStudent):
         """Acting's noise (reset by `StudentPolicy` with every episode)."""
 
     def training_loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        """DDPM's noise-prediction MSE at a random level per sample (fixed noise in eval mode, so that a
-        validation loss compares across epochs)."""
+        """DDPM's MSE of the predicted noise (or clean chunk: `prediction`) at a random level per sample (fixed
+        noise in eval mode, so that a validation loss compares across epochs)."""
         target = self.normalise_action(self.action_chunks(batch)).float()
         condition = self.fuse_encoded(self.encode(batch["frames"], batch["stacks"]), batch["proprio"],
                                       batch.get("touch"))
@@ -148,7 +153,7 @@ class DiffusionPolicy(BoxActions, FrameStudent):
         alpha = self.alphas_cumprod[t][:, None, None]
         noisy = alpha.sqrt() * target + (1 - alpha).sqrt() * noise
         predicted = self.unet(noisy.transpose(1, 2), t, condition).transpose(1, 2)
-        return (predicted.float() - noise).pow(2).mean()
+        return (predicted.float() - (noise if self.config.prediction == "epsilon" else target)).pow(2).mean()
 
     def actions(self, encoded: torch.Tensor, proprio: torch.Tensor | None,
                 touch: torch.Tensor | None) -> torch.Tensor:
@@ -159,6 +164,6 @@ class DiffusionPolicy(BoxActions, FrameStudent):
         levels = ddim_timesteps(self.config.train_timesteps, self.config.inference_steps)
         for t, previous in zip(levels, [*levels[1:], -1]):
             steps = torch.full((len(condition),), t, device=condition.device)
-            noise = self.unet(sample, steps, condition).float()
-            sample = ddim_step(noise, t, previous, sample, self.alphas_cumprod, ACTION_BOX)
+            output = self.unet(sample, steps, condition).float()
+            sample = ddim_step(output, t, previous, sample, self.alphas_cumprod, ACTION_BOX, self.config.prediction)
         return sample.transpose(1, 2)
