@@ -62,12 +62,13 @@ def test_chunk_options_are_checked():
 
 
 # ------------------------------------------------------------------------------ they learn
-@pytest.mark.parametrize("policy, steps", [("diffusion", 800), ("act", 150)])
-def test_each_class_learns_a_chunk_that_depends_on_the_picture(policy, steps):
+@pytest.mark.parametrize("policy, options, steps", [("diffusion", {}, 800), ("diffusion", {"prediction": "sample"}, 800),
+                                                   ("act", {}, 150)])
+def test_each_class_learns_a_chunk_that_depends_on_the_picture(policy, options, steps):
     """Black frames → one chunk, white frames → another: after training, each picture's sampled chunk is
     nearer its own target than the other's (a network that ignored its condition could not)."""
     torch.manual_seed(0)
-    model = tiny(policy)
+    model = tiny(policy, **options)
     frames = torch.stack([torch.zeros(16, 16, 3, dtype=torch.uint8), torch.full((16, 16, 3), 255, dtype=torch.uint8)])
     targets = torch.tensor([[[0.5, -0.5, 0.2]] * 4, [[-0.6, 0.3, 0.8], [-0.6, 0.3, 0.7], [-0.5, 0.3, 0.6],
                                                       [-0.4, 0.3, 0.5]]])
