@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Which diffusion recipe learns door from 10 demonstrations in the few-demo budget? The few-demo sweep's door
+# seed-0 demonstrations (training seeds 0-9, 84², hand_dapg) and its trainer (300 epochs of batch 64, shift
+# augmentation, every demonstration trained on), evaluated on validation seeds 10000-10019 every 20 epochs:
+#
+#   chi  Chi et al.'s recipe, dexvil's defaults: noise prediction, chunks of 16 actions, 8 executed, no EMA
+#   dp3  3D Diffusion Policy's Adroit recipe (its dp3.yaml): clean-chunk prediction, chunks of 4, 3 executed,
+#        an EMA of the weights (0.999)
+#
+#     bash benchmarks/diffusion_study.sh OUT [RUN…]     # default: every run above, in that order
+#
+# Rerunning resumes the unfinished runs. Results of this machine: docs/results/few-demo-study/.
+set -euo pipefail
+OUT=$(realpath -m "$1"); shift
+mkdir -p "$OUT"
+dexvil collect --task door --episodes 10 --size 84 --variant hand_dapg --seed 0 --workers 2 --out "$OUT/door10.hdf5"
+common=(--dataset "$OUT/door10.hdf5" --policy diffusion --epochs 300 --batch-size 64 --augment shift --no-hold-out
+        --eval-every 20 --eval-episodes 20 --eval-seed 10000 --workers 2 --seed 0)
+declare -A recipe=(
+  [chi]=""
+  [dp3]="--prediction sample --horizon 4 --action-steps 3 --ema 0.999"
+)
+for name in "${@:-chi dp3}"; do
+  for run in $name; do
+    [ -f "$OUT/$run/done" ] && continue
+    resume=(); [ -f "$OUT/$run/config.json" ] && resume=(--resume)
+    # shellcheck disable=SC2086  # the recipe is a list of flags
+    dexvil train bc "${common[@]}" ${recipe[$run]} --out "$OUT/$run" "${resume[@]}"
+    touch "$OUT/$run/done"
+  done
+done
