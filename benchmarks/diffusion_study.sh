@@ -6,26 +6,33 @@
 #   chi  Chi et al.'s recipe, dexvil's defaults: noise prediction, chunks of 16 actions, 8 executed, no EMA
 #   dp3  3D Diffusion Policy's Adroit recipe (its dp3.yaml): clean-chunk prediction, chunks of 4, 3 executed,
 #        an EMA of the weights (0.999)
+#   sample, short, ema   chi with one of dp3's three changes each
 #
 #     bash benchmarks/diffusion_study.sh OUT [RUN…]     # default: every run above, in that order
+#     EPOCHS=40 bash benchmarks/diffusion_study.sh OUT sample short ema   # their first 40 epochs (constant rate:
+#                                                       # the same as the 300-epoch runs' first 40)
 #
 # Rerunning resumes the unfinished runs. Results of this machine: docs/results/few-demo-study/.
 set -euo pipefail
 OUT=$(realpath -m "$1"); shift
+EPOCHS=${EPOCHS:-300}
 mkdir -p "$OUT"
 dexvil collect --task door --episodes 10 --size 84 --variant hand_dapg --seed 0 --workers 2 --out "$OUT/door10.hdf5"
-common=(--dataset "$OUT/door10.hdf5" --policy diffusion --epochs 300 --batch-size 64 --augment shift --no-hold-out
+common=(--dataset "$OUT/door10.hdf5" --policy diffusion --epochs "$EPOCHS" --batch-size 64 --augment shift --no-hold-out
         --eval-every 20 --eval-episodes 20 --eval-seed 10000 --workers 2 --seed 0)
 declare -A recipe=(
   [chi]=""
   [dp3]="--prediction sample --horizon 4 --action-steps 3 --ema 0.999"
+  [sample]="--prediction sample"
+  [short]="--horizon 4 --action-steps 3"
+  [ema]="--ema 0.999"
 )
-for name in "${@:-chi dp3}"; do
+for name in "${@:-chi dp3 sample short ema}"; do
   for run in $name; do
-    [ -f "$OUT/$run/done" ] && continue
+    [ -f "$OUT/$run/done-$EPOCHS" ] && continue
     resume=(); [ -f "$OUT/$run/config.json" ] && resume=(--resume)
     # shellcheck disable=SC2086  # the recipe is a list of flags
     dexvil train bc "${common[@]}" ${recipe[$run]} --out "$OUT/$run" "${resume[@]}"
-    touch "$OUT/$run/done"
+    touch "$OUT/$run/done-$EPOCHS"
   done
 done
