@@ -62,8 +62,8 @@ def test_chunk_options_are_checked():
 
 
 # ------------------------------------------------------------------------------ they learn
-@pytest.mark.parametrize("policy, options, steps", [("diffusion", {}, 800), ("diffusion", {"prediction": "sample"}, 800),
-                                                   ("act", {}, 150)])
+@pytest.mark.parametrize("policy, options, steps", [("diffusion", {}, 800),
+                                                   ("diffusion", {"prediction": "epsilon"}, 800), ("act", {}, 150)])
 def test_each_class_learns_a_chunk_that_depends_on_the_picture(policy, options, steps):
     """Black frames → one chunk, white frames → another: after training, each picture's sampled chunk is
     nearer its own target than the other's (a network that ignored its condition could not)."""

@@ -360,6 +360,11 @@ def test_few_demo_smoke_trains_every_class_on_the_same_demonstrations(tmp_path, 
         assert config["model"]["type"] == policy and config["model"]["use_touch"] == (ablation != "no-touch")
         assert config["train"]["augment"] == ("none" if ablation == "no-augment" else "shift")
         assert config["train"]["hold_out"] is False and config["train"]["eval_seed"] == 10000, "validation seeds"
+        if policy == "diffusion":  # 3D Diffusion Policy's recipe
+            assert {key: config["model"][key] for key in ("prediction", "horizon", "action_steps")} == \
+                {"prediction": "sample", "horizon": 4, "action_steps": 3} and config["train"]["ema"] == 0.999
+        else:
+            assert config["train"]["ema"] == 0.0
         assert result["test"]["seeds"] == [TEST.first, TEST.first + 1] and 0 <= result["best5_validation"] <= 1
         assert result["curve"][-1]["steps"] == 13, "both demonstrations trained on (400 steps, batches of 32)"
     summary = (out / "summary.md").read_text()

@@ -67,6 +67,23 @@ FINAL_EPISODES = "final_episodes.json"
 
 
 @dataclass(frozen=True)
+class ClassRecipe:
+    """A policy class's settings in the few-demo experiment, where they depart from its defaults."""
+
+    options: tuple[tuple[str, object], ...] = ()
+    """(option, value) of the class's own options (`--policy`'s flags)"""
+    ema: float = 0.0
+    """decay of the weights' moving average (`--ema`; 0: none)"""
+
+
+DP3_RECIPE = ClassRecipe(options=(("prediction", "sample"), ("horizon", 4), ("action_steps", 3)), ema=0.999)
+"""3D Diffusion Policy's Adroit recipe (its dp3.yaml): the clean chunk predicted, chunks of 4 actions with 3
+executed, an EMA of the weights. Chosen on validation seeds: with it the door run succeeds in 20, 19 and 20 of 20
+validation episodes at epochs 20-60, with Chi et al.'s noise prediction and chunks of 16 in none of 20 at every
+evaluation to epoch 200 (docs/results/few-demo-study/)."""
+
+
+@dataclass(frozen=True)
 class FewDemo:
     """The few-demo experiment's budget: 10 demonstrations, frames at 84² (3D Diffusion Policy's protocol)."""
 
@@ -79,6 +96,11 @@ class FewDemo:
     test_episodes: int = 200
     """Test episodes of the final checkpoint (the honest number)."""
     batch_size: int = 64
+    recipes: tuple[tuple[str, ClassRecipe], ...] = (("diffusion", DP3_RECIPE),)
+    """(policy class, its recipe) where a class departs from its defaults in this experiment"""
+
+    def recipe(self, policy: str) -> ClassRecipe:
+        return dict(self.recipes).get(policy, ClassRecipe())
 
 
 @dataclass(frozen=True)

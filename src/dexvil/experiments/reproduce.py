@@ -272,18 +272,20 @@ def _visual_rl(spec: RunSpec, budget: Budget, root: Path, folder: Path, progress
 
 
 def _few_demo(spec: RunSpec, budget: Budget, root: Path, folder: Path, progress: bool) -> list[dict]:
-    """BC of one policy class on the seed's few demonstrations (every one trained on, none held out), evaluated on
-    validation seeds every `eval_every` epochs."""
+    """BC of one policy class (with its recipe, `FewDemo.recipes`) on the seed's few demonstrations (every one
+    trained on, none held out), evaluated on validation seeds every `eval_every` epochs."""
     settings = budget.few_demo
     demos = _few_demos_path(spec.task, spec.seed, root)
     if not demos.is_file():
         raise ConfigError(f"{demos} holds no demonstrations yet: `reproduce` collects them before the runs "
                           f"(`dexvil reproduce few-demo --tasks {spec.task} …`).")
     policy, augment, touch = spec.few_demo_student()
+    recipe = settings.recipe(policy)
     trainer = TrainConfig(epochs=settings.epochs, batch_size=settings.batch_size, seed=spec.seed, augment=augment,
                           hold_out=False, eval_every=settings.eval_every, eval_episodes=settings.eval_episodes,
-                          eval_workers=budget.workers)
-    run = compose("bc", BCConfig(dataset=str(demos)), PolicyOptions(policy=policy, use_touch=touch), trainer)
+                          eval_workers=budget.workers, ema=recipe.ema)
+    student = PolicyOptions(policy=policy, use_touch=touch, policy_options=dict(recipe.options))
+    run = compose("bc", BCConfig(dataset=str(demos)), student, trainer)
     train_run(run, folder, resume=(folder / "config.json").exists(), progress=progress)
     curve, evaluating = [], 0.0
     for line in read_metrics(folder / METRICS):

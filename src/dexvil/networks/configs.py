@@ -33,7 +33,7 @@ class ChunkOptions:
 
 @dataclass(frozen=True)
 class DiffusionOptions(ChunkOptions):
-    """Diffusion policy (Chi et al., RSS 2023): DDPM noise prediction over action chunks, DDIM sampling."""
+    """Diffusion policy (Chi et al., RSS 2023): DDPM training over action chunks, DDIM sampling."""
 
     train_timesteps: int = 100
     """diffusion: noise levels in training (DDPM, squared-cosine schedule)"""
@@ -43,9 +43,10 @@ class DiffusionOptions(ChunkOptions):
     """diffusion: channels of the 1-D U-Net's levels (Chi et al.'s 256, 512, 1024 is 16× the compute)"""
     kernel_size: int = 5
     """diffusion: temporal kernel of the U-Net's convolutions"""
-    prediction: Literal["epsilon", "sample"] = "epsilon"
-    """diffusion: what the U-Net learns to predict from a noisy chunk: epsilon, its noise (Chi et al.), or sample,
-    the clean chunk (3D Diffusion Policy's choice)"""
+    prediction: Literal["epsilon", "sample"] = "sample"
+    """diffusion: what the U-Net learns to predict from a noisy chunk: sample, the clean chunk (3D Diffusion
+    Policy's choice), or epsilon, its noise (Chi et al.'s; it learned door from 10 demonstrations far more slowly
+    here: docs/results/few-demo-study/)"""
 
     def __post_init__(self) -> None:
         super().__post_init__()

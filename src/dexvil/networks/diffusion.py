@@ -1,8 +1,8 @@
 """Diffusion policy (Chi et al., RSS 2023): a chunk of actions denoised by a 1-D temporal U-Net, conditioned
 (FiLM) on the shared observation encoder's fused frame, proprio and touch features.
 
-Training is DDPM noise prediction (or, `prediction="sample"`, clean-chunk prediction, as 3D Diffusion Policy
-trains) over `train_timesteps` noise levels of the squared-cosine schedule;
+Training is DDPM over `train_timesteps` noise levels of the squared-cosine schedule, the U-Net predicting the
+clean chunk (`prediction="sample"`, as 3D Diffusion Policy trains) or its noise (`"epsilon"`, Chi et al.'s);
 acting runs `inference_steps` deterministic DDIM steps from Gaussian noise, clipping each predicted clean
 chunk to the env's action box. Actions are learned in that box as the env executes them (`BoxActions`),
 which is what Chi et al.'s min-max normalisation maps them to.
