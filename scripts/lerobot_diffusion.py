@@ -20,10 +20,11 @@ on the same test episodes can be taken; LeRobot's files stay in its run/ folder.
 `vil_camera` frame and `observation.state` (proprioception): LeRobot's diffusion policy has no input for touch.
 
 LeRobot's defaults are kept but for what this comparison fixes: no ImageNet weights (no download; Chi et al.
-train the ResNet-18 from scratch with group norm, as here), a 16-step chunk executed 8 steps at a time, a random
-crop 8 pixels smaller than the frames (76² of 84²: Chi et al.'s robomimic image setting), DDIM with 10 steps to
-act, and the U-Net's channels (`--down-dims`), all as dexvil's diffusion policy has them, so that the two differ
-in their encoders (LeRobot: a ResNet-18 per camera with spatial softmax; dexvil: the paper's small CNN) and
+train the ResNet-18 from scratch with group norm, as here), the few-demo diffusion recipe's objective, chunk and
+executed steps (`FewDemo.recipes`: the clean chunk predicted, chunks of 4, 3 executed; LeRobot has no EMA), a
+random crop 8 pixels smaller than the frames (76² of 84²: Chi et al.'s robomimic image setting), DDIM with 10
+steps to act, and the U-Net's channels (`--down-dims`), all as dexvil's diffusion runs have them, so that the two
+differ in their encoders (LeRobot: a ResNet-18 per camera with spatial softmax; dexvil: the paper's small CNN) and
 training recipes; LeRobot's own U-Net (512, 1024, 2048: 266 M parameters in all) is too slow to train on a CPU
 (the step times measured are in docs/training.md).
 """
@@ -53,6 +54,7 @@ from dexvil.experiments.plan import BUDGETS, LEROBOT_REFERENCE, RESULT, FewDemo
 from dexvil.experiments.reproduce import best_of, collect_few_demos, write_test_episodes
 from dexvil.export.lerobot import export_lerobot
 from dexvil.jobs.evaluate import evaluate_policy
+from dexvil.networks.configs import DiffusionOptions
 
 CAMERA = "vil_camera"
 
@@ -109,7 +111,7 @@ def train(dataset: Path, run: Path, task: str, settings: FewDemo, steps: int, sa
     else:
         command = [f"--dataset.repo_id=dexvil/{task}", f"--dataset.root={dataset}", "--policy.type=diffusion",
                    "--policy.device=cpu", "--policy.push_to_hub=false", "--policy.pretrained_backbone_weights=null",
-                   "--policy.use_group_norm=true", "--policy.horizon=16", "--policy.n_action_steps=8",
+                   "--policy.use_group_norm=true", *_recipe_flags(settings),
                    f"--policy.crop_shape=[{settings.size - 8},{settings.size - 8}]",
                    "--policy.noise_scheduler_type=DDIM",
                    "--policy.num_inference_steps=10", f"--policy.down_dims=[{down_dims}]", f"--steps={steps}",
@@ -127,6 +129,16 @@ def train(dataset: Path, run: Path, task: str, settings: FewDemo, steps: int, sa
         clock["seconds"] += time.perf_counter() - start
         write_json(clock_file, clock)
     return clock
+
+
+def _recipe_flags(settings: FewDemo) -> list[str]:
+    """LeRobot's flags for dexvil's diffusion recipe in the few-demo budget: what the U-Net predicts, the chunk and
+    the actions executed from it (LeRobot's chunk starts at the older of its 2 observation steps, so it drops
+    horizon − executed − 1 last frames of each episode from its samples, as its default 16/8 drops 7)."""
+    options = DiffusionOptions(**dict(settings.recipe("diffusion").options))  # the class's defaults where it is silent
+    horizon, executed = options.horizon, options.action_steps
+    return [f"--policy.horizon={horizon}", f"--policy.n_action_steps={executed}",
+            f"--policy.drop_n_last_frames={horizon - executed - 1}", f"--policy.prediction_type={options.prediction}"]
 
 
 def _checkpoints(out: Path) -> list[Path]:
