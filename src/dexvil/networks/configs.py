@@ -45,8 +45,8 @@ class DiffusionOptions(ChunkOptions):
     """diffusion: temporal kernel of the U-Net's convolutions"""
     prediction: Literal["epsilon", "sample"] = "sample"
     """diffusion: what the U-Net learns to predict from a noisy chunk: sample, the clean chunk (3D Diffusion
-    Policy's choice), or epsilon, its noise (Chi et al.'s; it learned door from 10 demonstrations far more slowly
-    here: docs/results/few-demo-study/)"""
+    Policy's choice), or epsilon, its noise (Chi et al.'s; in 200 epochs on door's 10 demonstrations it never
+    succeeded here: docs/results/few-demo-study/)"""
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -43,7 +43,7 @@ def ddim_timesteps(train_steps: int, inference_steps: int) -> list[int]:
 
 
 def ddim_step(output: torch.Tensor, t: int, previous: int, sample: torch.Tensor, alphas_cumprod: torch.Tensor,
-              clip: float, prediction: str = "epsilon") -> torch.Tensor:
+              clip: float, prediction: str) -> torch.Tensor:
     """The deterministic DDIM update (η = 0) from level `t` to `previous` (−1: the clean sample), from the
     network's `output` (its noise or its clean sample, as `prediction` says), the predicted clean sample clipped
     to ±`clip` (diffusers' DDIMScheduler with set_alpha_to_one)."""
