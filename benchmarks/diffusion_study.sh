@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Which diffusion recipe learns door from 10 demonstrations in the few-demo budget, and do the other classes? The
-# few-demo sweep's door seed-0 demonstrations (training seeds 0-9, 84², hand_dapg) and its trainer (300 epochs of batch 64, shift
-# augmentation, every demonstration trained on), evaluated on validation seeds 10000-10019 every 20 epochs:
+# Which diffusion recipe learns door from 10 demonstrations in the few-demo budget, and do the other classes?
+# The few-demo sweep's door seed-0 demonstrations (training seeds 0-9, 84², hand_dapg) and its trainer (300
+# epochs of batch 64, shift augmentation, every demonstration trained on), evaluated on validation seeds
+# 10000-10019 every 20 epochs:
 #
 #   chi  Chi et al.'s recipe (dexvil's defaults before): noise prediction, chunks of 16 actions, 8 executed, no EMA
 #   dp3  3D Diffusion Policy's Adroit recipe (its dp3.yaml): clean-chunk prediction, chunks of 4, 3 executed,
