@@ -55,6 +55,15 @@ def test_a_flatten_run_of_the_old_format_drops_its_unused_keypoints(tmp_path):
     assert config.algo == "bc" and config.model.encoder_options == {} and config.options().encoder == "flatten"
 
 
+def test_a_diffusion_run_stored_before_its_objective_was_an_option_still_predicts_the_noise():
+    from dexvil.core.config import read_run_config
+
+    run = Path(__file__).parents[1] / "docs" / "results" / "few-demo-study" / "chi"  # stored by the code before
+    assert "prediction" not in json.loads((run / "config.json").read_text())["model"]
+    assert read_run_config(run).model.prediction == "epsilon"
+    assert read_run_config(run.parent / "sample").model.prediction == "sample"
+
+
 def test_every_committed_result_file_loads_and_plots(tmp_path):
     for root, budget in ((DOCS_RESULTS, "cpu"), (DOCS_RESULTS / "cpu-long", "cpu-long")):
         results = read_results(root)

@@ -75,7 +75,8 @@ class DiffusionConfig(DiffusionOptions, ObservationConfig):
 
     @classmethod
     def from_dict(cls, values: dict) -> DiffusionConfig:
-        return super().from_dict({**values, "down_dims": tuple(values["down_dims"])})
+        # A run stored before `prediction` existed learned the noise, whatever the default is now.
+        return super().from_dict({"prediction": "epsilon", **values, "down_dims": tuple(values["down_dims"])})
 
 
 @dataclass(frozen=True)
