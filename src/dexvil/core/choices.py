@@ -16,6 +16,7 @@ Precision = Literal["auto", "fp32", "bf16"]
 Device = Literal["auto", "cpu", "cuda"]
 Fusion = Literal["late", "early"]
 Loss = Literal["nll", "mse"]
+Prediction = Literal["sample", "epsilon"]
 GLBackend = Literal["egl", "osmesa", "glfw"]
 Compression = Literal["gzip", "lzf", "none"]
 

@@ -7,8 +7,10 @@ A field's docstring is its `--help` text; fields of the same name in two classes
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, Literal
+from typing import ClassVar
 
+from dexvil.core.choices import Prediction
+from dexvil.core.choices import check as check_choice
 from dexvil.core.config import ObservationConfig
 from dexvil.core.errors import ConfigError
 
@@ -43,15 +45,14 @@ class DiffusionOptions(ChunkOptions):
     """diffusion: channels of the 1-D U-Net's levels (Chi et al.'s 256, 512, 1024 is 16× the compute)"""
     kernel_size: int = 5
     """diffusion: temporal kernel of the U-Net's convolutions"""
-    prediction: Literal["epsilon", "sample"] = "sample"
+    prediction: Prediction = "sample"
     """diffusion: what the U-Net learns to predict from a noisy chunk: sample, the clean chunk (3D Diffusion
     Policy's choice), or epsilon, its noise (Chi et al.'s; in 200 epochs on door's 10 demonstrations it never
     succeeded here: docs/results/few-demo-study/)"""
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.prediction not in ("epsilon", "sample"):
-            raise ConfigError(f"--prediction is epsilon or sample, got {self.prediction!r}.")
+        check_choice(Prediction, self.prediction, "diffusion objective (--prediction)")
         if not 1 <= self.inference_steps <= self.train_timesteps:
             raise ConfigError(f"--inference-steps must be between 1 and --train-timesteps ({self.train_timesteps}), "
                               f"got {self.inference_steps}.")
