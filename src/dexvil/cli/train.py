@@ -1,7 +1,8 @@
 """`dexvil train ALGORITHM`: one subcommand per registered algorithm, its flags built from its dataclasses.
 
 `--config RUN` makes a stored run's settings the defaults (`--resume --out RUN` alone: RUN's own); a missing
-algorithm (that run's, else bc) is written in as `train NAME` before parsing; the removed `--algo NAME` spelling gets a sentence naming the new one.
+algorithm (that run's, else bc) is written in as `train NAME` before parsing; the removed `--algo NAME`
+spelling gets a sentence naming the new one.
 """
 
 from __future__ import annotations
@@ -32,27 +33,25 @@ def named_algorithm(argv: list[str]) -> list[str]:
             raise ConfigError(f"--algo is gone: name the algorithm as the subcommand, `dexvil train {value} …`.")
     if rest and rest[0] in ("-h", "--help"):
         return argv
-    config = _value_of("--config", rest)
-    if config is None and "--resume" in rest and _value_of("--out", rest):
-        config = _resumed_run(Path(_value_of("--out", rest)))
-    return [*head, _stored_run(Path(config)).algo if config else "bc", *rest]
+    config = _settings_run(_value_of("--config", rest), "--resume" in rest, _value_of("--out", rest))
+    return [*head, _stored_run(config).algo if config else "bc", *rest]
 
 
 def _value_of(flag: str, argv: list[str]) -> str | None:
     return next((argv[i + 1] for i, arg in enumerate(argv[:-1]) if arg == flag), None)
 
 
-def _resumed_run(out: Path) -> Path | None:
-    """`--out`'s run when it has a config.json (what `--resume` continues), else None."""
-    return out if (out / "config.json").is_file() else None
-
-
 def stored_settings(args: argparse.Namespace) -> Path | None:
-    """The run whose settings are a train command's defaults: --config's, else with --resume --out's own."""
-    if getattr(args, "config", None):
-        return args.config
-    if getattr(args, "resume", False) and getattr(args, "out", None):
-        return _resumed_run(Path(args.out))
+    """The run whose settings are a parsed train command's defaults (`_settings_run`)."""
+    return _settings_run(getattr(args, "config", None), getattr(args, "resume", False), getattr(args, "out", None))
+
+
+def _settings_run(config: str | Path | None, resume: bool, out: str | Path | None) -> Path | None:
+    """--config's run, else with --resume the --out run when it has a config.json, else None."""
+    if config:
+        return Path(config)
+    if resume and out and (Path(out) / "config.json").is_file():
+        return Path(out)
     return None
 
 
@@ -183,7 +182,9 @@ def add_train_parser(commands: argparse._SubParsersAction) -> dict[str, argparse
         _check_one_part_per_flag(algorithm)
         parser = algorithms.add_parser(name, help=algorithm.summary, description=algorithm.summary)
         parser.add_argument("--out", required=True, help="run folder: config.json, metrics.jsonl, checkpoint/")
-        parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint, its config.json the defaults (without --config)")
+        parser.add_argument("--resume", action="store_true",
+                            help="continue the run in --out from its last checkpoint, its config.json the defaults "
+                                 "(without --config)")
         parser.add_argument("--config", type=Path, help="a run's config.json: its settings are the defaults")
         if name == "bc":
             parser.add_argument("--ddp", type=int, default=1,
