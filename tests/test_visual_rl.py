@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 
 import numpy as np
 import pytest
@@ -16,8 +17,9 @@ pytest.importorskip("stable_baselines3")
 
 from tensorboard_events import tensorboard_images, tensorboard_scalars
 
-from dexvil.algos.visual_rl import RLConfig, export_student, train_visual_rl
+from dexvil.algos.visual_rl import RLConfig, _vec_env, close_vec_env, export_student, train_visual_rl
 from dexvil.cli.commands import main
+from dexvil.core.config import EnvConfig
 from dexvil.networks.policy import StudentPolicy, load_model, read_run_config
 
 TINY = RLConfig(timesteps=64, envs=1, n_steps=32, batch_size=32, n_epochs=1)
@@ -89,6 +91,19 @@ def test_cli_visual_rl_then_eval(tmp_path, capsys):
     stored = read_run_config(out)
     assert (stored.env.camera, stored.model.dropout) == ("fixed", 0.0), "the flags' student, less PPO's dropout"
     assert main(["eval", str(out), "--episodes", "1"]) == 0
+
+
+def test_the_env_workers_stop_even_when_ctrl_c_left_a_step_half_read():
+    venv = _vec_env(EnvConfig(task="door", size=32), RLConfig(envs=2))
+    workers = venv.venv
+    venv.reset()
+    venv.step_async(np.zeros((2, *venv.action_space.shape), dtype=np.float32))
+    workers.remotes[0].recv()  # as step_wait does until Ctrl-C lands: SB3's close() would wait for this answer forever
+    closer = threading.Thread(target=close_vec_env, args=(venv,), daemon=True)
+    closer.start()
+    closer.join(timeout=30)
+    assert not closer.is_alive() and workers.closed
+    assert not any(process.is_alive() for process in workers.processes)
 
 
 def test_ctrl_c_during_ppo_keeps_the_last_iteration_and_resume_continues(tmp_path, start_cli):

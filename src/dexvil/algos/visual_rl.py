@@ -16,6 +16,7 @@ optimizer.pt, read weights-only). Rerunning with `resume=True` continues.
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import time
 from dataclasses import replace
@@ -120,7 +121,7 @@ def _train(run: RunConfig, out: Path, resume: bool, progress: bool) -> TrainResu
     bar = tqdm(total=round(60 * config.max_minutes) if timed else config.timesteps, initial=position(),
                desc=f"PPO {task}", unit="s" if timed else "step", disable=not progress, dynamic_ncols=True)
     life = Lifecycle(out, run_config, config, unit="PPO iteration", progress=progress)
-    with life.running(lambda: progress_state["epoch"], bar.close, venv.close):
+    with life.running(lambda: progress_state["epoch"], bar.close, lambda: close_vec_env(venv)):
         while progress_state["timesteps"] < config.timesteps and not life.out_of_time(progress_state["train_seconds"]):
             start = time.perf_counter()
             ppo.learn(per_iteration, callback=counter, reset_num_timesteps=False, progress_bar=False)
@@ -164,6 +165,29 @@ def export_student(ppo: PPO, venv: VecNormalize, model_config: ModelConfig) -> V
                   "proprio_std": torch.as_tensor(np.sqrt(rms.var + venv.epsilon), dtype=torch.float32)}
     student.load_state_dict({k: v.detach().float().cpu() for k, v in state.items()})
     return student.eval()
+
+
+def close_vec_env(venv: VecNormalize, grace: float = 5.0) -> None:
+    """Stop the env workers however training ended, Ctrl-C in the middle of a step included.
+
+    SB3's own `close()` first reads the answers of a step in flight, and after an interrupt inside `step_wait`
+    some of them were already read: it would wait forever. The workers hold nothing a checkpoint needs, so
+    each is asked to close, given `grace` seconds, then terminated.
+    """
+    workers = venv.venv
+    if isinstance(workers, SubprocVecEnv) and not workers.closed:
+        for remote in workers.remotes:
+            with contextlib.suppress(OSError):
+                remote.send(("close", None))
+        for process in workers.processes:
+            process.join(timeout=grace)
+            if process.is_alive():
+                process.terminate()
+                process.join()
+        for remote in workers.remotes:
+            remote.close()
+        workers.closed = True
+    venv.close()
 
 
 # ---------------------------------------------------------------- internals
