@@ -35,10 +35,15 @@ copy_results() {  # copy_results FROM TO: result files, figures and tables, keep
 
 mkdir -p "$OUT" "$DOCS"
 copy_results "$DOCS" "$OUT"
-sweep() {
+sweep() {  # one sweep; then, if a result has landed since the last pass, the robustness cells and the copies
     "$DEXVIL" reproduce "$@" --budget cpu-long --out "$OUT"
-    "$DEXVIL" reproduce robustness --episodes 50 --workers 2 --out "$OUT"  # the seed-0 students under every shift
-    copy_results "$OUT" "$DOCS"
+    local landed stamp="$OUT/robustness/scored-after"  # (a pass over nothing new costs a minute of plotting)
+    landed=$(find "$OUT" -name result.json -not -path '*/run/*' | wc -l)
+    if [[ "$landed" != "$(cat "$stamp" 2>/dev/null)" ]]; then
+        "$DEXVIL" reproduce robustness --episodes 50 --workers 2 --out "$OUT"  # the seed-0 students under every shift
+        copy_results "$OUT" "$DOCS"
+        echo "$landed" > "$stamp"
+    fi
 }
 if (( $# )); then
     for args in "$@"; do
