@@ -9,6 +9,7 @@
 #   dp3  3D Diffusion Policy's Adroit recipe (its dp3.yaml): clean-chunk prediction, chunks of 4, 3 executed,
 #        an EMA of the weights (0.999)
 #   sample, short, ema   chi with one of dp3's three changes each
+#   dp3-no-ema           dp3 without its weight average
 #   act, visuomotor      the other two few-demo classes with their defaults, as the few-demo sweep trains them
 #                        (checked on validation seeds before that sweep scores any of them on test episodes)
 #   none, color, shift+color   the paper's network (visuomotor) with no augmentation, colour jitter, or both
@@ -33,6 +34,7 @@ common=(--dataset "$OUT/${TASK}10.hdf5" --epochs "$EPOCHS" --batch-size 64 --aug
 declare -A recipe=(
   [chi]="--policy diffusion --prediction epsilon"
   [dp3]="--policy diffusion --prediction sample --horizon 4 --action-steps 3 --ema 0.999"
+  [dp3-no-ema]="--policy diffusion --prediction sample --horizon 4 --action-steps 3"
   [sample]="--policy diffusion --prediction sample"
   [short]="--policy diffusion --prediction epsilon --horizon 4 --action-steps 3"
   [ema]="--policy diffusion --prediction epsilon --ema 0.999"
