@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from dexvil.core.errors import ConfigError
-from dexvil.core.intervals import paired_difference, wilson_interval, wording
+from dexvil.core.intervals import format_difference, paired_difference, wilson_interval, wording
 from dexvil.core.protocol import VALIDATION
 from dexvil.jobs.evaluate import evaluate_run
 
@@ -49,7 +49,7 @@ def table(rows: list[dict], seed: int) -> str:
     for row in rows:
         low, high = row["ci95"]
         paired = row.get("minus_baseline")
-        difference = "" if paired is None else "{:+.3f} ({:+.3f} to {:+.3f})".format(*paired)
+        difference = "" if paired is None else format_difference(paired)
         success = f"{row['success_rate']:.3f} ({low:.3f}-{high:.3f})"
         lines.append(f"| {Path(row['run']).name} | {success} | {difference} |")
     return "\n".join(lines)

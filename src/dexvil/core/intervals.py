@@ -125,10 +125,16 @@ def _resampled_means(matrix: np.ndarray, rng: np.random.Generator, draws: int, c
     return np.take_along_axis(per_seed, pick, axis=1).mean(axis=1)
 
 
+def format_difference(difference: tuple[float, float, float]) -> str:
+    """A paired difference with its interval, as every table and claim prints it: "+0.077 (+0.044 to +0.112)"."""
+    mean, low, high = difference
+    return f"{mean:+.3f} ({low:+.3f} to {high:+.3f})"
+
+
 def wording(difference: tuple[float, float, float], better: str, worse: str) -> str:
     """A claim worded from its paired interval: "A above B" only if the interval excludes 0."""
-    mean, low, high = difference
-    numbers = f"{mean:+.3f} ({low:+.3f} to {high:+.3f})"
+    _, low, high = difference
+    numbers = format_difference(difference)
     if low > 0:
         return f"{better} above {worse}: {numbers}"
     if high < 0:

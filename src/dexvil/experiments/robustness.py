@@ -24,7 +24,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from dexvil.core.errors import MissingFileError
-from dexvil.core.intervals import episode_matrix, paired_difference, wilson_interval
+from dexvil.core.intervals import episode_matrix, format_difference, paired_difference, wilson_interval
 from dexvil.core.jsonio import read_json, write_json
 from dexvil.core.protocol import TEST
 from dexvil.core.shifts import FACTORS, LEVELS
@@ -154,9 +154,8 @@ def _clean_rows(by_key: dict[tuple[str, str], dict]) -> list[str]:
             continue
         a, b = (episode_matrix([r["per_episode"]["test"]]) for r in (result, plain))
         if a.shape == b.shape:
-            mean, low, high = paired_difference(a, b)
-            rows.append(f"| {task} | {name} | {a.mean():.3f} | {b.mean():.3f} | {mean:+.3f} ({low:+.3f} to {high:+.3f}) "
-                        f"| {a.shape[1]} |")
+            difference = format_difference(paired_difference(a, b))
+            rows.append(f"| {task} | {name} | {a.mean():.3f} | {b.mean():.3f} | {difference} | {a.shape[1]} |")
     if not rows:
         return []
     return ["", "Clean success of the randomised students beside Fig. 4's DAgger (seed 0), paired on the same test "
