@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Validation studies for the few-demo protocol: which diffusion recipe learns from 10 demonstrations, how the other
 # classes do, and what each augmentation does. The few-demo sweep's seed-0 demonstrations of TASK (default door;
-# training seeds 0-9, 84², the sweep's expert: hand_vil_cp for pen, hand_dapg otherwise) and its trainer (batch 64,
+# the first 10 episodes the expert solves from training seed 0, 84², the sweep's expert: hand_vil_cp for pen,
+# hand_dapg otherwise; pen's are seeds 1-10, since its expert fails seed 0, which the studies in
+# docs/results/few-demo-study/pen/ before the dp3-solved run trained on) and its trainer (batch 64,
 # constant rate, shift augmentation, every demonstration trained on), evaluated on EPISODES (default 20)
 # validation episodes from seed 10000 every 20 epochs:
 #
@@ -29,7 +31,7 @@ EPISODES=${EPISODES:-20}
 VARIANT=hand_dapg; [ "$TASK" = pen ] && VARIANT=hand_vil_cp
 mkdir -p "$OUT"
 dexvil collect --task "$TASK" --episodes 10 --size 84 --variant "$VARIANT" --seed 0 --workers 2 \
-    --out "$OUT/${TASK}10.hdf5"
+    --only-success --top-up --out "$OUT/${TASK}10.hdf5"
 common=(--dataset "$OUT/${TASK}10.hdf5" --epochs "$EPOCHS" --batch-size 64 --augment shift --no-hold-out
         --eval-every 20 --eval-episodes "$EPISODES" --eval-seed 10000 --workers 2 --seed 0)
 declare -A recipe=(

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 
 import gymnasium
 import h5py
@@ -16,6 +17,7 @@ import torch
 from conftest import wait_for_line
 
 from dexvil.cli.commands import main
+from dexvil.core.errors import ConfigError
 from dexvil.data.dataset import DemoDataset, frame_stack_indices, sample_order, window_order
 from dexvil.data.hdf5 import ROBOMIMIC_KEYS, DatasetError, open_hdf5, read_env_args
 from dexvil.data.inspect import inspect_dataset
@@ -142,6 +144,22 @@ def test_only_success_rejects_and_resumes(tmp_path):
     assert collect(config, progress=False).recorded_now == 0, "rejected episodes are not rolled out again"
     assert inspect_dataset(path).rejected_episodes == report.rejected
     assert len(kept_seeds) == report.kept
+
+
+def test_top_up_rolls_out_the_next_seeds_until_enough_are_kept(tmp_path):
+    config = CollectConfig(task="pen", episodes=4, out=tmp_path / "pen.hdf5", size=SIZE, only_success=True,
+                           top_up=True)
+    report = collect(config, progress=False)
+    assert report.kept == 4 and report.rejected >= 1
+    with h5py.File(config.out) as file:
+        kept_seeds = sorted(int(file[f"data/{n}"].attrs["seed"]) for n in file["data"])
+    assert max(kept_seeds) == 4 + report.rejected - 1, "the failed seeds replaced by the next ones, no more"
+    assert collect(config, progress=False).recorded_now == 0, "a rerun has nothing left to roll out"
+    hopeless = replace(config, episodes=1, action_noise=5.0, out=tmp_path / "noisy.hdf5")
+    with pytest.raises(ConfigError, match="solved 0 of 10 pen episodes"):
+        collect(hopeless, progress=False)
+    with pytest.raises(ConfigError, match="with --only-success"):
+        collect(replace(config, only_success=False, out=tmp_path / "other.hdf5"), progress=False)
 
 
 def test_dataset_info_and_broken_files(door_dataset, tmp_path, capsys):

@@ -430,6 +430,9 @@ class CollectConfig:
     """std of Gaussian noise added to executed actions, in [-1, 1] units (labels stay clean)"""
     only_success: bool = False
     """keep only episodes the expert solved"""
+    top_up: bool = False
+    """with --only-success: roll out the seeds after the last until --episodes are kept (at most 10× as many
+    episodes), as 3D Diffusion Policy collects its 10 demonstrations"""
     variant: str = field(default=DEFAULT_VARIANT, metadata={"choices_from": VARIANT_CHOICES})
     """expert variant: hand_dapg (DAPG's policies), hand_vil (the same weights from hand_vil), hand_vil_cp
     (hand_vil's other checkpoints)"""

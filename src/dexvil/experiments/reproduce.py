@@ -304,12 +304,15 @@ def _few_demos_path(task: str, seed: int, root: Path) -> Path:
 
 
 def collect_few_demos(task: str, seed: int, budget: Budget, root: Path) -> Path:
-    """A few-demo seed's demonstrations (seeds 1000·seed + i of the training range), collected or completed."""
+    """A few-demo seed's demonstrations, collected or completed: the first episodes the expert solves from seed
+    1000·seed of the training range, failed ones rolled out again with the next seeds (3D Diffusion Policy keeps
+    only solved demonstrations too)."""
     from dexvil.jobs.collect import CollectConfig, collect
 
     path = _few_demos_path(task, seed, root)
     collect(CollectConfig(task=task, episodes=budget.few_demo.demos, out=path, size=budget.few_demo.size,
-                          seed=1000 * seed, variant=budget.expert, workers=budget.workers), progress=False)
+                          seed=1000 * seed, variant=budget.expert, workers=budget.workers, only_success=True,
+                          top_up=True), progress=False)
     return path
 
 

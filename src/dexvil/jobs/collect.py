@@ -48,7 +48,9 @@ class CollectReport:
         """One line: episodes finished and kept, what this run recorded, how fast, the expert's success."""
         rate = "n/a" if self.source_success_rate is None else f"{self.source_success_rate:.2f}"
         rejected = f", {self.rejected} rejected by --only-success" if config.only_success else ""
-        return (f"{self.path}: {self.episodes}/{config.episodes} episodes finished, {self.kept} kept{rejected}; "
+        finished = (f"{self.kept}/{config.episodes} episodes kept of {self.episodes} finished{rejected}"
+                    if config.top_up else f"{self.episodes}/{config.episodes} episodes finished, {self.kept} kept{rejected}")
+        return (f"{self.path}: {finished}; "
                 f"this run recorded {self.recorded_now} episodes, {self.frames_now} frames in {self.seconds:.1f} s "
                 f"({self.frames_per_second:.0f} frames/s), expert success {rate}; "
                 f"file {self.path.stat().st_size / 2**20:.1f} MiB")
@@ -64,26 +66,26 @@ def collect(config: CollectConfig, *, progress: bool = True) -> CollectReport:
     recorded, frames, successes = 0, 0, 0
     with DemoWriter(config.out, config.env_args(), compression=config.compression) as writer:
         writer.ensure_attr("collection", config.collection_args())
-        done = writer.done_indices()
-        todo = [config.seed + i for i in range(config.episodes) if i not in done]
-        bar = tqdm(total=config.episodes, initial=config.episodes - len(todo), desc=f"collect {config.task}",
+        bar = tqdm(total=config.episodes, initial=len(writer.done_indices()), desc=f"collect {config.task}",
                    unit="ep", disable=not progress, dynamic_ncols=True)
         try:
-            for seed, episode in run_jobs(
-                record_episode, partial(env_from_config, config.env_config()), spec, todo, workers=config.workers,
-                key_name="episode with seed", on_failure=report_above(bar),
-            ):
-                index = seed - config.seed
-                if config.only_success and not episode.episode_success:
-                    writer.reject(index)
-                else:
-                    writer.write(index, episode)
-                recorded += 1
-                successes += episode.episode_success
-                frames += episode.num_samples * len(config.cameras)
-                bar.update(1)
-                bar.set_postfix(frames_per_s=f"{frames / (time.perf_counter() - start):.0f}",
-                                kept=writer.num_demos)
+            while todo := _todo(config, writer):  # one pass, or with --top-up until enough are kept
+                bar.total = len(writer.done_indices()) + len(todo)
+                for seed, episode in run_jobs(
+                    record_episode, partial(env_from_config, config.env_config()), spec, todo,
+                    workers=config.workers, key_name="episode with seed", on_failure=report_above(bar),
+                ):
+                    index = seed - config.seed
+                    if config.only_success and not episode.episode_success:
+                        writer.reject(index)
+                    else:
+                        writer.write(index, episode)
+                    recorded += 1
+                    successes += episode.episode_success
+                    frames += episode.num_samples * len(config.cameras)
+                    bar.update(1)
+                    bar.set_postfix(frames_per_s=f"{frames / (time.perf_counter() - start):.0f}",
+                                    kept=writer.num_demos)
         except KeyboardInterrupt:
             writer.close()  # counts an episode whose write the interrupt cut short after it was on disk
             raise KeyboardInterrupt(
@@ -105,6 +107,30 @@ def collect(config: CollectConfig, *, progress: bool = True) -> CollectReport:
     )
 
 
+_TOP_UP_LIMIT = 10
+"""--top-up rolls out at most this many times --episodes."""
+
+
+def _todo(config: CollectConfig, writer: DemoWriter) -> list[int]:
+    """The seeds still to roll out: episodes 0 … episodes−1 not in the file, or with --top-up as many as the file
+    lacks kept episodes, the earliest seeds first (so the file never holds more than --episodes kept)."""
+    done = writer.done_indices()
+    if not config.top_up:
+        return [config.seed + i for i in range(config.episodes) if i not in done]
+    missing = config.episodes - writer.num_demos
+    if missing <= 0:
+        return []
+    end = max(config.episodes, max(done, default=-1) + 1)
+    todo = [i for i in range(end) if i not in done][:missing]
+    todo += range(end, end + missing - len(todo))
+    if todo[-1] >= _TOP_UP_LIMIT * config.episodes:
+        raise ConfigError(f"The {config.variant} expert solved {writer.num_demos} of {len(done)} {config.task} "
+                          f"episodes from seed {config.seed}, too few to keep {config.episodes} within "
+                          f"{_TOP_UP_LIMIT}× as many: ask for fewer episodes, or collect without --only-success.")
+    TRAIN.check(config.seed, todo[-1] + 1, "The topped-up collection")
+    return [config.seed + i for i in todo]
+
+
 def _check(config: CollectConfig) -> None:
     spec = get_task(config.task)
     if config.episodes < 1:
@@ -116,5 +142,7 @@ def _check(config: CollectConfig) -> None:
     if config.action_noise < 0:
         raise ConfigError(f"Action noise is a standard deviation (>= 0), got {config.action_noise}.")
     TRAIN.check(config.seed, config.episodes, "The collection")
+    if config.top_up and not config.only_success:
+        raise ConfigError("--top-up rolls out more episodes in place of rejected ones: give it with --only-success.")
     config.env_config()  # a clear error for an unknown shift factor, before anything is written
     check_choice(Level, config.randomize_level, "shift level")
