@@ -21,6 +21,7 @@
 #     EPOCHS=40 bash benchmarks/few_demo_study.sh OUT sample short ema   # their first 40 epochs (the rate is
 #                                                       # constant: the same as the 300-epoch runs' first 40)
 #     TASK=pen EPOCHS=100 EPISODES=50 bash benchmarks/few_demo_study.sh OUT visuomotor none color shift+color
+#     DEMOS=25 TASK=pen EPOCHS=60 EPISODES=50 bash benchmarks/few_demo_study.sh OUT25 dp3   # more demonstrations
 #
 # Rerunning resumes the unfinished runs. Results of this machine: docs/results/few-demo-study/.
 set -euo pipefail
@@ -28,11 +29,12 @@ OUT=$(realpath -m "$1"); shift
 TASK=${TASK:-door}
 EPOCHS=${EPOCHS:-300}
 EPISODES=${EPISODES:-20}
+DEMOS=${DEMOS:-10}  # the protocol's 10; more, to see what a class would need
 VARIANT=hand_dapg; [ "$TASK" = pen ] && VARIANT=hand_vil_cp
 mkdir -p "$OUT"
-dexvil collect --task "$TASK" --episodes 10 --size 84 --variant "$VARIANT" --seed 0 --workers 2 \
-    --only-success --top-up --out "$OUT/${TASK}10.hdf5"
-common=(--dataset "$OUT/${TASK}10.hdf5" --epochs "$EPOCHS" --batch-size 64 --augment shift --no-hold-out
+dexvil collect --task "$TASK" --episodes "$DEMOS" --size 84 --variant "$VARIANT" --seed 0 --workers 2 \
+    --only-success --top-up --out "$OUT/${TASK}${DEMOS}.hdf5"
+common=(--dataset "$OUT/${TASK}${DEMOS}.hdf5" --epochs "$EPOCHS" --batch-size 64 --augment shift --no-hold-out
         --eval-every 20 --eval-episodes "$EPISODES" --eval-seed 10000 --workers 2 --seed 0)
 declare -A recipe=(
   [chi]="--policy diffusion --prediction epsilon"
