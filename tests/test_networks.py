@@ -89,6 +89,31 @@ def test_each_class_learns_a_chunk_that_depends_on_the_picture(policy, options, 
     assert error.diagonal().max() < 0.15, error
 
 
+@pytest.mark.parametrize("policy", ["visuomotor", "diffusion", "act"])
+def test_without_proprio_velocity_a_class_reads_positions_and_not_velocities(policy):
+    """--no-proprio-velocity: the joint velocities (entries 3-5 of 3 joints' positions, velocities and the palm's
+    position) change nothing a network computes; a position does."""
+    torch.manual_seed(0)
+    observation = dict(image_size=16, proprio_dim=9, touch_dim=2, action_dim=3, frames=1, channels=(8, 8),
+                       feature_dim=16, dropout=0.0, batch_norm=False, proprio_velocity=False)
+    kind = MODELS.get(policy)
+    model = kind.build(kind.compose(observation, SMALL.get(policy, {}))).eval()
+    frames = torch.zeros(1, 1, 16, 16, 3, dtype=torch.uint8)
+    proprio = torch.randn(1, 9)
+
+    def acted(proprio: torch.Tensor) -> torch.Tensor:
+        if hasattr(model, "generator"):
+            model.generator.manual_seed(0)
+        with torch.no_grad():
+            return model.actions(model.encode(frames), proprio, torch.zeros(1, 2))
+
+    moved = proprio.clone()
+    moved[:, 3:6] += 5.0
+    assert torch.equal(acted(proprio), acted(moved)), "velocities are not fed"
+    moved[:, 0] += 5.0
+    assert not torch.equal(acted(proprio), acted(moved)), "positions are"
+
+
 # -------------------------------------------------------------------------------- the dataset
 def test_the_dataset_gives_action_chunks_padded_at_the_episode_end(door_dataset):
     data = DemoDataset(door_dataset, frames=3, split="all")

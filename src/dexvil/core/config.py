@@ -34,7 +34,7 @@ from dexvil.core.errors import ConfigError, DatasetError, DexvilError
 from dexvil.core.jsonio import read_json, write_json
 from dexvil.core.registry import Registry, check_options, resolve
 from dexvil.core.shifts import Level, parse_factors
-from dexvil.core.tasks import DEFAULT_VARIANT, FRAME_SIZE, get_task
+from dexvil.core.tasks import DEFAULT_VARIANT, FRAME_SIZE, get_task, proprio_positions
 
 RUN_FORMAT = "dexvil-run-v1"
 CONFIG = "config.json"
@@ -74,6 +74,10 @@ class ObservationOptions:
     """feed the 21 binary touch sensors"""
     use_proprio: bool = field(default=True, metadata={"flag": "proprio"})
     """feed proprioception"""
+    proprio_velocity: bool = True
+    """with the proprioception, feed the joint velocities too; --no-proprio-velocity: positions and the palm's
+    position only (3D Diffusion Policy's agent state), so that the student cannot read the action just executed
+    from the velocities it caused and copy it (BC's copycat shortcut)"""
     encoder: str = "flatten"
     """image encoder per frame, a registered name (dexvil.core.encoders): flatten (the paper's CNN), spatial-softmax"""
     encoder_options: Mapping[str, Any] = field(default_factory=dict)
@@ -186,6 +190,11 @@ class ObservationConfig(ObservationOptions):
             raise ConfigError(f"The policy needs at least 1 frame, got frames={self.frames}.")
         encoder = ENCODERS.get(self.encoder)
         object.__setattr__(self, "encoder_options", asdict(encoder.parse(self.encoder_options)))
+
+    @property
+    def proprio_fed(self) -> list[int]:
+        """The proprioception entries the network is fed (all, or without the velocities)."""
+        return list(range(self.proprio_dim)) if self.proprio_velocity else proprio_positions(self.proprio_dim)
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -119,7 +119,7 @@ class TaskSpec:
 
     @property
     def proprio_dim(self) -> int:
-        """Robot joint positions and velocities, plus the palm's 3-D position."""
+        """Robot joint positions and velocities, plus the palm's 3-D position (`proprio_positions`)."""
         return 2 * self.robot_dof + 3
 
     def is_success(self, goal_achieved_steps: int) -> bool:
@@ -270,3 +270,10 @@ for _spec in (
     ),
 ):
     TASKS[_spec.name] = _spec  # dexvil.sim.registration gives the built-ins their gymnasium ids when dexvil is imported
+
+
+def proprio_positions(proprio_dim: int) -> list[int]:
+    """The entries of a proprioception vector (`TaskSpec.proprio_dim`: the robot's joint positions, their
+    velocities, the palm's position) that are positions: all but the velocities."""
+    robot = (proprio_dim - 3) // 2
+    return [*range(robot), *range(2 * robot, proprio_dim)]

@@ -96,6 +96,7 @@ class FrameStudent(nn.Module):
         for name, size in (("proprio", config.proprio_dim), ("action", config.action_dim)):
             self.register_buffer(f"{name}_mean", torch.zeros(size))
             self.register_buffer(f"{name}_std", torch.ones(size))
+        self.register_buffer("proprio_fed", torch.as_tensor(config.proprio_fed), persistent=False)
 
     @property
     def horizon(self) -> int:
@@ -152,15 +153,20 @@ class FrameStudent(nn.Module):
         """The normalised proprio and the touch the config feeds, in that order."""
         parts = []
         if self.config.use_proprio:
-            parts.append((proprio - self.proprio_mean) / self.proprio_std)
+            parts.append(((proprio - self.proprio_mean) / self.proprio_std)[:, self.proprio_fed])
         if self.config.use_touch:
             parts.append(touch)
         return parts
 
     @property
+    def side_dims(self) -> list[int]:
+        """The widths of `side_inputs`' parts, in their order."""
+        return [size for size, used in ((len(self.proprio_fed), self.config.use_proprio),
+                                        (self.config.touch_dim, self.config.use_touch)) if used]
+
+    @property
     def fused_dim(self) -> int:
-        return self.config.feature_dim + self.config.proprio_dim * self.config.use_proprio \
-            + self.config.touch_dim * self.config.use_touch
+        return self.config.feature_dim + sum(self.side_dims)
 
     def normalise_action(self, action: torch.Tensor) -> torch.Tensor:
         return (action - self.action_mean) / self.action_std
