@@ -2,14 +2,16 @@
 episode of DATASET shown to each run's final student as recorded (no rollout), its first action compared with
 the expert's label, both clipped to the action box the env executes (±1).
 
-    python benchmarks/open_loop.py DATASET RUN [RUN…] [--early 10] [--train TRAIN]
+    python benchmarks/open_loop.py DATASET RUN [RUN…] [--early 10] [--train TRAIN] [--by-step 5]
 
 Prints a Markdown table: the mean squared error over all steps and over each episode's first EARLY steps, how
 often the student's actions sit at the box's edge (|a| ≥ 0.98) beside how often the expert's labels do, and with
 TRAIN (the runs' training demonstrations) how far each action is from the nearest action of TRAIN (root mean
 square per action dimension), beside the same distance for DATASET's own labels: a student whose actions are much
 nearer to the training actions than the new episodes' labels are replays its demonstrations rather than
-following the new episode (the action memorisation of He et al., 2025, for diffusion policies).
+following the new episode (the action memorisation of He et al., 2025, for diffusion policies). --by-step N adds
+the error at each of the first N steps (averaged over episodes): t = 0, where nothing has moved yet, is where
+pen's diffusion policy fails.
 A diagnosis beside closed-loop success, not a substitute for it: collect DATASET from seeds no run trained on
 (`dexvil collect --seed 5000 …`, within the training range the protocol allows for collection). A policy class
 that samples (diffusion) draws from its generator reset per episode, as when it acts.
@@ -40,10 +42,10 @@ def clipped_labels(dataset: DemoDataset) -> np.ndarray:
 
 
 def open_loop(dataset: DemoDataset, run: Path, early: int, train: np.ndarray | None = None) -> dict:
-    """The run's clipped first actions against the expert's clipped labels, over every episode of `dataset`
-    (and their distance to the nearest of the clipped `train` actions)."""
+    """The run's clipped first actions against the expert's clipped labels, over every episode of `dataset`, and
+    at each of its first `early` steps (and their distance to the nearest of the clipped `train` actions)."""
     policy = StudentPolicy.load(run)
-    errors, first, at_edge, acted = [], [], [], []
+    errors, at_edge, acted = [], [], []
     start = 0
     for length in dataset.episode_lengths:
         batch = dataset.batch(torch.arange(start, start + length))
@@ -53,11 +55,11 @@ def open_loop(dataset: DemoDataset, run: Path, early: int, train: np.ndarray | N
                                         if key in batch})[:, 0]
         squared = (np.clip(predicted, -1, 1) - np.clip(batch["action"].numpy(), -1, 1)) ** 2
         errors.append(squared.mean(1))
-        first.append(squared[:early].mean(1))
         at_edge.append(np.abs(predicted) >= _EDGE)
         acted.append(np.clip(predicted, -1, 1))
-    return {"run": str(run), "mse": float(np.concatenate(errors).mean()),
-            "mse_early": float(np.concatenate(first).mean()), "at_edge": float(np.concatenate(at_edge).mean()),
+    by_step = np.mean([episode[:early] for episode in errors], axis=0)
+    return {"run": str(run), "mse": float(np.concatenate(errors).mean()), "by_step": by_step.tolist(),
+            "at_edge": float(np.concatenate(at_edge).mean()),
             "to_train": None if train is None else nearest_distance(np.concatenate(acted), train)}
 
 
@@ -66,7 +68,8 @@ def main() -> None:
     parser.add_argument("dataset", type=Path, help="expert episodes no run trained on (dexvil collect)")
     parser.add_argument("runs", type=Path, nargs="+", help="run folders from `dexvil train`")
     parser.add_argument("--early", type=int, default=10, help="steps at each episode's start in the second column")
-    parser.add_argument("--train", type=Path, help="the runs' training demonstrations: adds the last column")
+    parser.add_argument("--train", type=Path, help="the runs' training demonstrations: adds a column")
+    parser.add_argument("--by-step", type=int, default=0, help="adds the error at each of the first N steps")
     args = parser.parse_args()
     torch.set_num_threads(1)
     dataset = DemoDataset(args.dataset, split="all")
@@ -77,12 +80,17 @@ def main() -> None:
     print(f"{args.dataset}: {len(dataset.episode_lengths)} episodes, {len(dataset)} steps; the expert's labels "
           f"at the box's edge: {(np.abs(labels) >= 1).mean():.3f}{nearest}\n")
     extra = ("", "") if train is None else (" distance to the nearest training action |", "---|")
+    if args.by_step:
+        extra = (extra[0] + f" error at t = 0 … {args.by_step - 1} |", extra[1] + "---|")
     print(f"| run | mean squared error | first {args.early} steps | actions at the box's edge |{extra[0]}")
     print(f"|---|---|---|---|{extra[1]}")
     for run in args.runs:
-        row = open_loop(dataset, run, args.early, train)
+        row = open_loop(dataset, run, max(args.early, args.by_step), train)
+        early = float(np.mean(row["by_step"][: args.early]))
         to_train = "" if train is None else f" {row['to_train']:.3f} |"
-        print(f"| {run} | {row['mse']:.4f} | {row['mse_early']:.4f} | {row['at_edge']:.3f} |{to_train}")
+        if args.by_step:
+            to_train += " " + " / ".join(f"{e:.3f}" for e in row["by_step"][: args.by_step]) + " |"
+        print(f"| {run} | {row['mse']:.4f} | {early:.4f} | {row['at_edge']:.3f} |{to_train}")
 
 
 if __name__ == "__main__":

@@ -66,7 +66,8 @@ def collect(config: CollectConfig, *, progress: bool = True) -> CollectReport:
     recorded, frames, successes = 0, 0, 0
     with DemoWriter(config.out, config.env_args(), compression=config.compression) as writer:
         writer.ensure_attr("collection", config.collection_args())
-        bar = tqdm(total=config.episodes, initial=len(writer.done_indices()), desc=f"collect {config.task}",
+        done = len(writer.done_indices())  # with --top-up, more than --episodes
+        bar = tqdm(total=max(config.episodes, done), initial=done, desc=f"collect {config.task}",
                    unit="ep", disable=not progress, dynamic_ncols=True)
         try:
             while todo := _todo(config, writer):  # one pass, or with --top-up until enough are kept
