@@ -53,10 +53,10 @@ def open_loop(dataset: DemoDataset, run: Path, early: int, train: np.ndarray | N
         policy.reset()
         predicted = policy.chunk_batch({key: batch[key].numpy() for key in ("rgb", "proprio", "touch")
                                         if key in batch})[:, 0]
-        squared = (np.clip(predicted, -1, 1) - np.clip(batch["action"].numpy(), -1, 1)) ** 2
-        errors.append(squared.mean(1))
+        clipped = np.clip(predicted, -1, 1)
+        errors.append(((clipped - np.clip(batch["action"].numpy(), -1, 1)) ** 2).mean(1))
         at_edge.append(np.abs(predicted) >= _EDGE)
-        acted.append(np.clip(predicted, -1, 1))
+        acted.append(clipped)
     by_step = np.mean([episode[:early] for episode in errors], axis=0)
     return {"run": str(run), "mse": float(np.concatenate(errors).mean()), "by_step": by_step.tolist(),
             "at_edge": float(np.concatenate(at_edge).mean()),

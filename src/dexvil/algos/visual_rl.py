@@ -237,8 +237,7 @@ def _vec_env(env: EnvConfig, config: RLConfig) -> VecNormalize:
 
 
 def _ppo(venv: VecNormalize, model_config: ModelConfig, config: RLConfig, device: torch.device) -> PPO:
-    hidden = model_config.hidden_dim + (len(model_config.proprio_fed) * model_config.use_proprio
-                                        + model_config.touch_dim * model_config.use_touch)
+    hidden = model_config.hidden_dim + sum(model_config.side_dims)  # as `VisuomotorPolicy`'s head
     policy_kwargs = {"features_extractor_class": VisuomotorExtractor,
                      "features_extractor_kwargs": {"model_config": model_config.as_dict()},
                      "net_arch": {"pi": [hidden], "vf": [hidden]}, "activation_fn": nn.Tanh,

@@ -196,6 +196,12 @@ class ObservationConfig(ObservationOptions):
         """The proprioception entries the network is fed (all, or without the velocities)."""
         return list(range(self.proprio_dim)) if self.proprio_velocity else proprio_positions(self.proprio_dim)
 
+    @property
+    def side_dims(self) -> list[int]:
+        """The widths of the inputs fed beside the frames (proprioception, touch), in that order."""
+        return [size for size, used in ((len(self.proprio_fed), self.use_proprio),
+                                        (self.touch_dim, self.use_touch)) if used]
+
     def as_dict(self) -> dict:
         return asdict(self)
 

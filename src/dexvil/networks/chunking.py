@@ -26,8 +26,8 @@ class ChunkingTransformer(BoxActions, FrameStudent):
         super().__init__(config, fused=False)
         dropout = nn.Dropout(config.dropout) if ENCODERS.get(config.encoder).dropout else nn.Identity()
         self.frame_tokens = nn.Sequential(dropout, nn.Linear(self.token_dim, config.dim_model))
-        self.side_tokens = nn.ModuleList(nn.Linear(size, config.dim_model) for size in self.side_dims)
-        tokens = self.tokens + len(self.side_dims)
+        self.side_tokens = nn.ModuleList(nn.Linear(size, config.dim_model) for size in config.side_dims)
+        tokens = self.tokens + len(config.side_dims)
         self.positions = nn.Parameter(torch.randn(tokens, config.dim_model) * 0.02)
         self.queries = nn.Parameter(torch.randn(config.horizon, config.dim_model) * 0.02)
         self.transformer = nn.Transformer(config.dim_model, config.n_heads, config.encoder_layers,

@@ -159,14 +159,8 @@ class FrameStudent(nn.Module):
         return parts
 
     @property
-    def side_dims(self) -> list[int]:
-        """The widths of `side_inputs`' parts, in their order."""
-        return [size for size, used in ((len(self.proprio_fed), self.config.use_proprio),
-                                        (self.config.touch_dim, self.config.use_touch)) if used]
-
-    @property
     def fused_dim(self) -> int:
-        return self.config.feature_dim + sum(self.side_dims)
+        return self.config.feature_dim + sum(self.config.side_dims)
 
     def normalise_action(self, action: torch.Tensor) -> torch.Tensor:
         return (action - self.action_mean) / self.action_std
@@ -205,7 +199,7 @@ class VisuomotorPolicy(FrameStudent):
 
     def __init__(self, config: ModelConfig) -> None:
         super().__init__(config)
-        side = self.fused_dim - config.feature_dim  # the proprio and touch the head is fed
+        side = sum(config.side_dims)  # the proprio and touch the head is fed
         self.head = nn.Sequential(
             nn.Linear(config.feature_dim + side, config.hidden_dim + side), nn.Tanh(),
             nn.Linear(config.hidden_dim + side, config.action_dim),
