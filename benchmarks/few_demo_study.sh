@@ -14,6 +14,8 @@
 #   dp3-no-ema           dp3 without its weight average
 #   dp3-big              dp3 with Chi et al.'s U-Net channels (256, 512, 1024; dexvil's default is 64, 128, 256)
 #   dp3-no-vel           dp3 fed joint positions without their velocities (3D Diffusion Policy's agent state)
+#   dp3-init             dp3 whose frame encoder and feature layer start from OUT/visuomotor's trained ones
+#                        (--init-encoder; run visuomotor first): does an encoder that reads the goal fix pen's start?
 #   act, visuomotor      the other two few-demo classes with their defaults, as the few-demo sweep trains them
 #                        (checked on validation seeds before that sweep scores any of them on test episodes)
 #   none, color, shift+color   the paper's network (visuomotor) with no augmentation, colour jitter, or both
@@ -42,6 +44,7 @@ declare -A recipe=(
   [dp3]="--policy diffusion --prediction sample --horizon 4 --action-steps 3 --ema 0.999"
   [dp3-no-ema]="--policy diffusion --prediction sample --horizon 4 --action-steps 3"
   [dp3-no-vel]="--policy diffusion --prediction sample --horizon 4 --action-steps 3 --ema 0.999 --no-proprio-velocity"
+  [dp3-init]="--policy diffusion --prediction sample --horizon 4 --action-steps 3 --ema 0.999 --init-encoder $OUT/visuomotor"
   [dp3-big]="--policy diffusion --prediction sample --horizon 4 --action-steps 3 --ema 0.999 --down-dims 256,512,1024"
   [sample]="--policy diffusion --prediction sample"
   [short]="--policy diffusion --prediction epsilon --horizon 4 --action-steps 3"

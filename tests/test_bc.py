@@ -21,6 +21,7 @@ from dexvil.algos.bc import (
     train_bc,
 )
 from dexvil.cli.commands import main
+from dexvil.core.errors import ConfigError
 from dexvil.jobs.collect import CollectConfig, collect
 from dexvil.networks.policy import (
     CheckpointError,
@@ -150,6 +151,25 @@ def test_options_reach_the_model(door_dataset, tmp_path):
     env = env_from_config(config.env)
     obs, info = env.reset(seed=0)
     assert "touch" not in obs and student.act({**obs, "state": info["state"]}).shape == (28,)
+
+
+def test_init_encoder_starts_a_diffusion_run_from_a_trained_encoder_and_refuses_one_that_does_not_fit(
+        trained_run, door_dataset, tmp_path):
+    _, source = load_model(trained_run)
+    diffusion = PolicyOptions(policy="diffusion", policy_options={"horizon": 4, "action_steps": 2})
+    frozen = TrainConfig(epochs=1, batch_size=64, lr=1e-12, init_encoder=str(trained_run))  # steps too small to see
+    train_bc(dataset=door_dataset, out=tmp_path / "started", options=diffusion, config=frozen, progress=False)
+    train_bc(dataset=door_dataset, out=tmp_path / "fresh", options=diffusion, config=replace(frozen, init_encoder=None),
+             progress=False)
+    (_, started), (_, fresh) = load_model(tmp_path / "started"), load_model(tmp_path / "fresh")
+    for part in ("encoder", "features"):
+        for name, weight in getattr(source, part).named_parameters():
+            assert torch.allclose(getattr(started, part).get_parameter(name), weight, atol=1e-8)
+            assert not torch.allclose(getattr(fresh, part).get_parameter(name), weight, atol=1e-3)
+    assert read_run_config(tmp_path / "started").train["init_encoder"] == str(trained_run)
+    with pytest.raises(ConfigError, match="does not fit this run's"):
+        train_bc(dataset=door_dataset, out=tmp_path / "two_frames", options=replace(diffusion, frames=2),
+                 config=frozen, progress=False)
 
 
 def test_cli_train_eval_video_and_plot(door_dataset, tmp_path, capsys):

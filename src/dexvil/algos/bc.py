@@ -40,7 +40,7 @@ from dexvil.execution.distributed import join_group
 from dexvil.execution.memory import keep_freed_memory
 from dexvil.execution.workers import compute_threads
 from dexvil.networks.augment import augment_batch
-from dexvil.networks.policy import build_model, has_checkpoint, load_model, load_training_state
+from dexvil.networks.policy import build_model, has_checkpoint, load_encoder, load_model, load_training_state
 
 
 class TrainingDiverged(DexvilError):
@@ -163,6 +163,8 @@ def _model_and_optimizer(out: Path, run_config: RunConfig, config: TrainConfig, 
     else:  # a new run, or one interrupted before its first checkpoint: start at epoch 0
         model = build_model(run_config.model).to(device)
         model.set_stats(train_data.stats)
+        if config.init_encoder:
+            load_encoder(model, Path(config.init_encoder))
         optimizer_state, trainer = None, {"epoch": 0, "step": 0, "train_seconds": 0.0}
     model = model.to(memory_format=torch.channels_last)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)

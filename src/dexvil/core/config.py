@@ -168,6 +168,10 @@ class TrainConfig(RunSettings):
     hold_out: bool = True
     """hold out every 10th episode (i % 10 == 9) for a validation loss; --no-hold-out trains on them all (the
     10-demonstration protocol)"""
+    init_encoder: str | None = None
+    """a trained run whose frame encoder (and feature layer, where both classes have one) a new run starts from,
+    e.g. a BC run of the paper's network on the same frames; it needs the same encoder, channels, frames, fusion
+    and frame size, and the rest of the network starts fresh (a resumed run keeps its own weights)"""
 
 
 @dataclass(frozen=True, kw_only=True)

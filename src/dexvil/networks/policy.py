@@ -23,7 +23,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
-from dexvil.core.config import MODELS, CheckpointError, RunConfig, read_run_config
+from dexvil.core.config import MODELS, CheckpointError, ConfigError, RunConfig, read_run_config
 from dexvil.core.encoders import ENCODERS
 from dexvil.networks.models import FrameStudent
 
@@ -87,6 +87,20 @@ def load_model(run: Path, device: str | torch.device = "cpu") -> tuple[RunConfig
     except RuntimeError as error:
         raise CheckpointError(f"{path} does not fit the run's config.json ({error}).") from None
     return config, model.to(device)
+
+
+def load_encoder(model: torch.nn.Module, run: Path) -> None:
+    """Copy the frame encoder of `run`'s latest checkpoint into `model` (and its feature layer, where both have
+    one), for a new run that starts from another's trained encoder (`--init-encoder`)."""
+    _, source = load_model(run)
+    parts = [name for name in ("encoder", "features") if hasattr(model, name) and hasattr(source, name)]
+    for name in parts:
+        try:
+            getattr(model, name).load_state_dict(getattr(source, name).state_dict())
+        except RuntimeError:
+            raise ConfigError(f"--init-encoder {run}: its {name} ({source.config.type}, {source.config.image_size}² "
+                              f"frames) does not fit this run's ({model.config.type}, {model.config.image_size}²): "
+                              "name a run with the same encoder, channels, frames, fusion and frame size.") from None
 
 
 def load_training_state(run: Path) -> tuple[dict, dict]:
