@@ -360,13 +360,26 @@ def test_few_demo_smoke_trains_every_class_on_the_same_demonstrations(tmp_path, 
         assert config["model"]["type"] == policy and config["model"]["use_touch"] == (ablation != "no-touch")
         assert config["train"]["augment"] == ("none" if ablation == "no-augment" else "shift")
         assert config["train"]["hold_out"] is False and config["train"]["eval_seed"] == 10000, "validation seeds"
-        if policy == "diffusion":  # 3D Diffusion Policy's recipe
+        if policy == "diffusion":  # 3D Diffusion Policy's recipe, its encoder from the paper's network's run
             assert {key: config["model"][key] for key in ("prediction", "horizon", "action_steps")} == \
                 {"prediction": "sample", "horizon": 4, "action_steps": 3} and config["train"]["ema"] == 0.999
+            source = out / results[name.replace("diffusion", "visuomotor")]["run_folder"]  # same touch
+            assert config["train"]["init_encoder"] == str(source)
+            source_training = json.loads((source / "metrics.jsonl").read_text().splitlines()[-1])["train_seconds"]
+            assert result["wall_seconds"] > source_training, "its encoder's training counts in its wall time"
         else:
-            assert config["train"]["ema"] == 0.0
+            assert config["train"]["ema"] == 0.0 and config["train"]["init_encoder"] is None
         assert result["test"]["seeds"] == [TEST.first, TEST.first + 1] and 0 <= result["best5_validation"] <= 1
         assert result["curve"][-1]["steps"] == 13, "both demonstrations trained on (400 steps, batches of 32)"
     summary = (out / "summary.md").read_text()
     assert "| door | diffusion | 50 ± 5 | 62 ± 4 |" in summary
     assert (out / "few-demo" / "few-demo_door.png").stat().st_size > 10_000
+
+
+def test_a_diffusion_run_before_the_run_its_encoder_starts_from_is_refused_in_one_sentence(tmp_path, capsys):
+    assert main(["reproduce", "few-demo", "--tasks", "door", "--seeds", "1", "--budget", "smoke", "--runs",
+                 "diffusion", "--out", str(tmp_path)]) != 0
+    error = capsys.readouterr().err
+    assert "starts its encoder from few-demo door visuomotor seed 0, which has not finished here" in error
+    assert "Traceback" not in error
+    assert not (tmp_path / "few-demo" / "door" / "diffusion" / "seed0" / "result.json").exists()

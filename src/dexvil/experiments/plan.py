@@ -74,13 +74,21 @@ class ClassRecipe:
     """(option, value) of the class's own options (`--policy`'s flags)"""
     ema: float = 0.0
     """decay of the weights' moving average (`--ema`; 0: none)"""
+    encoder_from: str | None = None
+    """the policy class whose run of the same task, seed and touch this class's frame encoder and feature layer
+    start from (`--init-encoder`); that run goes first in the plan, and its training time counts in this run's
+    wall time. None: a fresh encoder"""
 
 
-DP3_RECIPE = ClassRecipe(options=(("prediction", "sample"), ("horizon", 4), ("action_steps", 3)), ema=0.999)
-"""3D Diffusion Policy's Adroit recipe (its dp3.yaml): the clean chunk predicted, chunks of 4 actions with 3
-executed, an EMA of the weights. Chosen on validation seeds: with it the door run succeeds in 20, 19 and 20 of 20
+DIFFUSION_RECIPE = ClassRecipe(options=(("prediction", "sample"), ("horizon", 4), ("action_steps", 3)), ema=0.999,
+                               encoder_from="visuomotor")
+"""3D Diffusion Policy's Adroit recipe (its dp3.yaml: the clean chunk predicted, chunks of 4 actions with 3
+executed, an EMA of the weights), its frame encoder starting from the same seed's trained paper network. Chosen on
+validation seeds (docs/results/few-demo-study/): with dp3's recipe the door run succeeds in 20, 19 and 20 of 20
 validation episodes at epochs 20-60, with Chi et al.'s noise prediction and chunks of 16 in none of 20 at every
-evaluation to epoch 200 (docs/results/few-demo-study/)."""
+evaluation to epoch 200; on pen dp3's recipe falls to 0.02 of 50 by epoch 60, since its own encoder does not read
+the goal in the first frame, and with the paper network's encoder it holds 0.26-0.40 to epoch 300 (door: 20 of 20
+at epoch 20 either way)."""
 
 
 @dataclass(frozen=True)
@@ -96,7 +104,7 @@ class FewDemo:
     test_episodes: int = 200
     """Test episodes of the final checkpoint (the honest number)."""
     batch_size: int = 64
-    recipes: tuple[tuple[str, ClassRecipe], ...] = (("diffusion", DP3_RECIPE),)
+    recipes: tuple[tuple[str, ClassRecipe], ...] = (("diffusion", DIFFUSION_RECIPE),)
     """(policy class, its recipe) where a class departs from its defaults in this experiment"""
 
     def recipe(self, policy: str) -> ClassRecipe:

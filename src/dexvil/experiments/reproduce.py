@@ -281,13 +281,14 @@ def _few_demo(spec: RunSpec, budget: Budget, root: Path, folder: Path, progress:
                           f"(`dexvil reproduce few-demo --tasks {spec.task} …`).")
     policy, augment, touch = spec.few_demo_student()
     recipe = settings.recipe(policy)
+    encoder = _encoder_source(spec, recipe.encoder_from, root)
     trainer = TrainConfig(epochs=settings.epochs, batch_size=settings.batch_size, seed=spec.seed, augment=augment,
                           hold_out=False, eval_every=settings.eval_every, eval_episodes=settings.eval_episodes,
-                          eval_workers=budget.workers, ema=recipe.ema)
+                          eval_workers=budget.workers, ema=recipe.ema, init_encoder=encoder and str(encoder))
     student = PolicyOptions(policy=policy, use_touch=touch, policy_options=dict(recipe.options))
     run = compose("bc", BCConfig(dataset=str(demos)), student, trainer)
     train_run(run, folder, resume=(folder / "config.json").exists(), progress=progress)
-    curve, evaluating = [], 0.0
+    curve, evaluating = [], read_metrics(encoder / METRICS)[-1]["train_seconds"] if encoder else 0.0
     for line in read_metrics(folder / METRICS):
         if line.get("success_rate") is None:
             continue
@@ -296,6 +297,23 @@ def _few_demo(spec: RunSpec, budget: Budget, root: Path, folder: Path, progress:
                       "wall_seconds": line["train_seconds"] + evaluating, "success_rate": line["success_rate"],
                       "eval_episodes": line["eval_episodes"]})
     return curve
+
+
+def _encoder_source(spec: RunSpec, policy: str | None, root: Path) -> Path | None:
+    """The run folder of `policy`'s few-demo run of the same task, seed and touch as `spec`, whose trained encoder
+    `spec`'s starts from (None: no `policy`)."""
+    if policy is None:
+        return None
+    from dexvil.networks.policy import has_checkpoint  # torch: only where a recipe names an encoder
+
+    source = RunSpec(spec.experiment, spec.task, policy if spec.few_demo_student()[2] else f"{policy}/no-touch",
+                     spec.seed)
+    folder = source.run_folder(root)
+    if not (source.folder(root) / RESULT).is_file() or not has_checkpoint(folder):
+        raise ConfigError(f"{spec.title()} starts its encoder from {source.title()}, which has not finished here "
+                          f"({folder}): run that first (the local executor does, in the plan's order); if its "
+                          "result.json is here without its run folder, delete the result.json to train it again.")
+    return folder
 
 
 def _few_demos_path(task: str, seed: int, root: Path) -> Path:
