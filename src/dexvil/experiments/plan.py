@@ -229,6 +229,10 @@ class RunSpec:
         policy, _, ablation = self.name.partition("/")
         return policy, "none" if ablation == "no-augment" else "shift", ablation != "no-touch"
 
+    def few_demo_class_run(self, policy: str) -> RunSpec:
+        """This few-demo run's counterpart of class `policy`: the same task, seed and touch."""
+        return replace(self, name=policy if self.few_demo_student()[2] else f"{policy}/no-touch")
+
     def same_as(self) -> RunSpec | None:
         """The run this one is (same algorithm, camera, data and seed), trained once: fig5's touch run is fig4's
         DAgger run, and Table I's `vil_camera` cells are fig5's runs."""

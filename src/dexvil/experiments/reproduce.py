@@ -288,14 +288,15 @@ def _few_demo(spec: RunSpec, budget: Budget, root: Path, folder: Path, progress:
     student = PolicyOptions(policy=policy, use_touch=touch, policy_options=dict(recipe.options))
     run = compose("bc", BCConfig(dataset=str(demos)), student, trainer)
     train_run(run, folder, resume=(folder / "config.json").exists(), progress=progress)
-    curve, evaluating = [], read_metrics(encoder / METRICS)[-1]["train_seconds"] if encoder else 0.0
+    encoder_training = read_metrics(encoder / METRICS)[-1]["train_seconds"] if encoder else 0.0
+    curve, evaluating = [], 0.0
     for line in read_metrics(folder / METRICS):
         if line.get("success_rate") is None:
             continue
         evaluating += line["eval_seconds"]
         curve.append({"epoch": line["epoch"], "steps": line["step"], "trajectories": settings.demos,
-                      "wall_seconds": line["train_seconds"] + evaluating, "success_rate": line["success_rate"],
-                      "eval_episodes": line["eval_episodes"]})
+                      "wall_seconds": encoder_training + line["train_seconds"] + evaluating,
+                      "success_rate": line["success_rate"], "eval_episodes": line["eval_episodes"]})
     return curve
 
 
@@ -306,8 +307,7 @@ def _encoder_source(spec: RunSpec, policy: str | None, root: Path) -> Path | Non
         return None
     from dexvil.networks.policy import has_checkpoint  # torch: only where a recipe names an encoder
 
-    source = RunSpec(spec.experiment, spec.task, policy if spec.few_demo_student()[2] else f"{policy}/no-touch",
-                     spec.seed)
+    source = spec.few_demo_class_run(policy)
     folder = source.run_folder(root)
     if not (source.folder(root) / RESULT).is_file() or not has_checkpoint(folder):
         raise ConfigError(f"{spec.title()} starts its encoder from {source.title()}, which has not finished here "
