@@ -307,6 +307,10 @@ def test_randomized_students_train_under_shifts_and_join_the_robustness_table(sm
     assert runs["all"].algo_config["randomize"] == ",".join(FACTORS)
     assert runs["held-out"].algo_config["randomize"] == ",".join(f for f in FACTORS if f != RANDOMIZED_HELD_OUT)
     assert {run.algo_config["randomize_level"] for run in runs.values()} == {"hard"}
+    assert {(run.train["eval_shift"], run.train["eval_shift_level"]) for run in runs.values()} == {
+        (run.algo_config["randomize"], "hard") for run in runs.values()}, "validated on its own shifts too"
+    curve = json.loads((out / "randomized" / "pen" / "all" / "seed0" / "result.json").read_text())["curve"]
+    assert all(point["shifted_success_rate"] is not None for point in curve)
     assert main(["reproduce", "robustness", "--out", str(out), "--episodes", "1", "--levels", "hard", "--workers", "1",
                  "--factors", f"fov,{RANDOMIZED_HELD_OUT}"]) == 0
     table = (out / "robustness" / "robustness.md").read_text()

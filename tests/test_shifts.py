@@ -97,6 +97,8 @@ def test_domain_randomised_collection_and_dagger_rollouts_change_the_frames_not_
     import h5py
 
     from dexvil.cli.commands import main
+    from dexvil.data.metrics import METRICS, last_record, read_rounds
+    from dexvil.experiments.plots import plot_dagger_curve
 
     def demo(path, *extra):
         with h5py.File(path) as file:
@@ -115,8 +117,14 @@ def test_domain_randomised_collection_and_dagger_rollouts_change_the_frames_not_
     dagger = ["train", "dagger", "--task", "door", "--size", "32", "--rounds", "1", "--episodes-per-round", "1",
               "--epochs-per-round", "1", "--batch-size", "32", "--eval-episodes", "0", "--workers", "1"]
     assert main([*dagger, "--out", str(tmp_path / "dagger"), "--randomize", "table_color,lighting",
-                 "--randomize-level", "hard"]) == 0
+                 "--randomize-level", "hard", "--eval-episodes", "1", "--eval-shift", "table_color,lighting"]) == 0
     dagger_frames, dagger_actions = demo(tmp_path / "dagger" / "data.hdf5")
     assert np.array_equal(dagger_frames, frames) and np.array_equal(dagger_actions, actions), "round 0: the expert's"
+    (round_0,) = read_rounds(tmp_path / "dagger")
+    assert round_0.success_rate is not None and round_0.shifted_success_rate is not None, "clean, and on its shifts"
+    assert "shifted_success_ci95" in last_record(tmp_path / "dagger" / METRICS)
+    assert plot_dagger_curve(tmp_path / "dagger").is_file()
+    assert main([*dagger, "--out", str(tmp_path / "bad"), "--eval-shift", "fog"]) == 2
+    assert not (tmp_path / "bad").exists()
     assert main(["collect", *common, "--out", str(tmp_path / "bad.hdf5"), "--randomize", "fog"]) == 2
     assert not (tmp_path / "bad.hdf5").exists()

@@ -38,6 +38,8 @@ class TrainResult:
     success_ci95: tuple[float, float] | None
     eval_episodes: int
     train_seconds: float
+    shifted_success_rate: float | None = None
+    """The same evaluation under the run's --eval-shift, when it has one."""
     rounds: int | None = None
     """DAgger: rounds finished."""
     trajectories: int | None = None
@@ -53,6 +55,8 @@ class TrainResult:
             parts.append(f"train loss {self.train_loss:.3f}")
         if self.success_rate is not None:
             parts.append(f"held-out success {self.success_rate:.2f}")
+        if self.shifted_success_rate is not None:
+            parts.append(f"{self.shifted_success_rate:.2f} under --eval-shift")
         return ", ".join(parts)
 
 

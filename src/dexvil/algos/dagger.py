@@ -141,13 +141,16 @@ def _run_rounds(run: RunConfig, out: Path, progress: bool) -> list[RoundRecord]:
             record = RoundRecord(round=round_index, beta=beta, trajectories=trajectories, next_episode=max(finished) + 1,
                                  epochs=result.epochs, steps=result.steps, train_loss=result.train_loss,
                                  success_rate=result.success_rate, success_ci95=result.success_ci95,
-                                 wall_seconds=time.perf_counter() - start)
+                                 wall_seconds=time.perf_counter() - start,
+                                 shifted_success_rate=result.shifted_success_rate)
             with MetricsLog(out, DAGGER_ROUNDS, step_key="trajectories", prefix="dagger/",
                             tensorboard=train.tensorboard) as log:
                 log.append(record)
             history.append(RoundRecord.from_dict(json.loads(json.dumps(asdict(record)))))  # as a resumed run reads it
             if progress:
                 success = "not evaluated" if result.success_rate is None else f"{result.success_rate:.2f}"
+                if result.shifted_success_rate is not None:
+                    success += f" ({result.shifted_success_rate:.2f} under --eval-shift)"
                 tqdm.write(f"round {round_index}: β {beta:.2f}, {trajectories} trajectories, student success {success}")
     except KeyboardInterrupt:
         raise KeyboardInterrupt(

@@ -19,6 +19,7 @@ import torch
 
 from dexvil.algos import TrainResult
 from dexvil.core.config import CheckpointError, RunConfig, RunSettings, read_run_config, write_run_config
+from dexvil.core.shifts import parse_factors
 from dexvil.data.metrics import METRICS, MetricsLog, clear_metrics, last_record
 from dexvil.jobs.evaluate import evaluate_student, student_video
 from dexvil.networks.policy import save_checkpoint
@@ -76,15 +77,23 @@ class Lifecycle:
         return bool(self.settings.eval_episodes) and ((every and epoch % every == 0) or final)
 
     def evaluate(self, model: torch.nn.Module, samples: int) -> dict[str, Any]:
-        """The student's success on the held-out seeds (with its interval, episodes and seconds), and its video
-        in TensorBoard at `samples` where the run logs one."""
+        """The student's success on the held-out seeds (with its interval, episodes and seconds), and on the same
+        seeds under `eval_shift` where the run asks; its video in TensorBoard at `samples` where the run logs one."""
         start = time.perf_counter()
-        summary = evaluate_student(model, self.run.env, self.settings.eval_episodes, self.settings.eval_seed,
-                                   self.settings.eval_workers, progress=self.progress)
+        settings = self.settings
+        summary = evaluate_student(model, self.run.env, settings.eval_episodes, settings.eval_seed,
+                                   settings.eval_workers, progress=self.progress)
+        record = {"success_rate": summary.success_rate, "success_ci95": summary.success_ci95,
+                  "eval_episodes": summary.episodes}
+        if settings.eval_shift:
+            shifted_env = replace(self.run.env, shift=parse_factors(settings.eval_shift),
+                                  shift_level=settings.eval_shift_level)
+            shifted = evaluate_student(model, shifted_env, settings.eval_episodes, settings.eval_seed,
+                                       settings.eval_workers, progress=self.progress)
+            record |= {"shifted_success_rate": shifted.success_rate, "shifted_success_ci95": shifted.success_ci95}
         if self.log is not None and self.log.wants_video:
-            self.log.add_video("eval_video", student_video(model, self.run.env, self.settings.eval_seed), samples)
-        return {"success_rate": summary.success_rate, "success_ci95": summary.success_ci95,
-                "eval_episodes": summary.episodes, "eval_seconds": time.perf_counter() - start}
+            self.log.add_video("eval_video", student_video(model, self.run.env, settings.eval_seed), samples)
+        return {**record, "eval_seconds": time.perf_counter() - start}
 
     def end_epoch(self, model: torch.nn.Module, optimizer: torch.optim.Optimizer | None, trainer: dict,
                   record: dict[str, Any]) -> None:
@@ -118,4 +127,5 @@ class Lifecycle:
                            train_loss=math.nan if train_loss is None else train_loss,
                            valid_loss=last.get("valid_loss"), success_rate=last.get("success_rate"),
                            success_ci95=last.get("success_ci95"), eval_episodes=last.get("eval_episodes", 0),
-                           train_seconds=train_seconds, **details)
+                           shifted_success_rate=last.get("shifted_success_rate"), train_seconds=train_seconds,
+                           **details)

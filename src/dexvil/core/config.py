@@ -126,6 +126,12 @@ class RunSettings:
     """worker processes for rollouts: a number, or auto for this machine's cores"""
     eval_seed: int = 10000
     """first evaluation seed"""
+    eval_shift: str = ""
+    """also evaluate under these visual shift factors, comma-separated (dexvil.core.shifts, or all), on the same
+    episodes at --eval-shift-level: each evaluation's shifted_success_rate (e.g. a domain-randomised run on the
+    shifts it trains under)"""
+    eval_shift_level: Level = "hard"
+    """how far --eval-shift goes"""
     seed: int = 0
     """seed of initialisation and batch order (PPO: and of the envs)"""
     max_minutes: float | None = None
@@ -134,6 +140,10 @@ class RunSettings:
                                                                                    "tensorboard": True}})
     """jsonl: metrics.jsonl only; tensorboard: also its scalars and each evaluation's video in RUN/tensorboard/
     (pip install 'dexvil[tensorboard]')"""
+
+    def __post_init__(self) -> None:
+        parse_factors(self.eval_shift)  # an unknown factor is refused before any step
+        check_choice(Level, self.eval_shift_level, "shift level")
 
 
 @dataclass(frozen=True)

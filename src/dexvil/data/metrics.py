@@ -51,6 +51,8 @@ class RoundRecord:
     success_ci95: tuple[float, float] | None
     wall_seconds: float
     """Since the run started (resumed runs included)."""
+    shifted_success_rate: float | None = None
+    """The round's evaluation under the run's --eval-shift, when it has one."""
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> RoundRecord:

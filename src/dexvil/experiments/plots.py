@@ -104,12 +104,17 @@ def plot_dagger_curve(run: Path, out: Path | None = None) -> Path:
     success = [r.success_rate for r in rounds]
     for axis, key, label in zip(axes, ("trajectories", "wall_seconds", "steps"),
                                 ("trajectories (aggregated)", "wall time (s)", "gradient steps")):
-        axis.plot([getattr(r, key) for r in rounds], success, "o-", color="tab:green")
+        axis.plot([getattr(r, key) for r in rounds], success, "o-", color="tab:green", label="clean")
+        if all(r.shifted_success_rate is not None for r in rounds):
+            axis.plot([getattr(r, key) for r in rounds], [r.shifted_success_rate for r in rounds], "s--",
+                      color="tab:orange", label="under --eval-shift")
         for r in rounds:
             axis.annotate(f"β={r.beta:.2g}", (getattr(r, key), r.success_rate), fontsize=7,
                           textcoords="offset points", xytext=(2, 4))
         axis.set_xlabel(label)
     axes[0].set_ylabel("student success (held out)")
+    if all(r.shifted_success_rate is not None for r in rounds):
+        axes[0].legend(loc="best", fontsize=8)
     axes[0].set_ylim(-0.02, 1.05)
     figure.suptitle(f"{run.name}: DAgger")
     figure.tight_layout()
@@ -174,6 +179,10 @@ def _plot_curves(runs: list[dict], out: Path, title: str, x_key: str = "trajecto
             x = np.array([[c[i][key] for i in range(points)] for c in curves]).mean(axis=0)
             line, = axis.plot(x, success.mean(axis=0), "o-", label=f"{name} ({len(curves)} seed(s))")
             axis.fill_between(x, bands[:, 0], bands[:, 1], color=line.get_color(), alpha=0.2)
+            shifted = [[c[i].get("shifted_success_rate") for i in range(points)] for c in curves]
+            if all(rate is not None for rates in shifted for rate in rates):  # a randomised run's own shifts
+                axis.plot(x, np.array(shifted).mean(axis=0), "s--", color=line.get_color(),
+                          label=f"{name}, under its training shifts")
             if final:
                 rate, (low, high), _ = final
                 axis.errorbar([x[-1]], [rate], yerr=[[rate - low], [high - rate]], fmt="D", color=line.get_color(),

@@ -241,11 +241,13 @@ def _execute(spec: RunSpec, budget: Budget, root: Path, progress: bool) -> list[
                            episode_seed=1000 * spec.seed, variant=budget.expert, randomize=factors,
                            randomize_level=level)
     trainer = TrainConfig(batch_size=budget.batch_size, seed=spec.seed, lr_schedule=budget.lr_schedule,
-                          eval_episodes=budget.eval_episodes, eval_workers=budget.workers)
+                          eval_episodes=budget.eval_episodes, eval_workers=budget.workers,
+                          eval_shift=factors, eval_shift_level=level)  # a randomised run: also on its own shifts
     train_run(compose("dagger", options, PolicyOptions(camera=camera, use_touch=touch), trainer), folder,
               progress=progress)
     return [{"trajectories": r.trajectories, "wall_seconds": r.wall_seconds, "steps": r.steps,
-             "success_rate": r.success_rate, "eval_episodes": budget.eval_episodes, "beta": r.beta}
+             "success_rate": r.success_rate, "eval_episodes": budget.eval_episodes, "beta": r.beta,
+             **({} if r.shifted_success_rate is None else {"shifted_success_rate": r.shifted_success_rate})}
             for r in read_rounds(folder)]
 
 
