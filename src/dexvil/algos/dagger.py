@@ -22,6 +22,7 @@ from tqdm import tqdm
 from dexvil.algos import TrainResult, algorithm_options, compose, read_dataset_env_args, trainer_options
 from dexvil.algos.bc import fit
 from dexvil.algos.configs import DaggerConfig
+from dexvil.algos.lifecycle import Lifecycle
 from dexvil.core.config import PolicyOptions, RunConfig, TrainConfig
 from dexvil.core.errors import ConfigError
 from dexvil.core.shifts import parse_factors
@@ -44,7 +45,6 @@ from dexvil.data.metrics import (
 from dexvil.execution.workers import report_above, run_jobs
 from dexvil.experts import load_expert
 from dexvil.jobs.collect import CollectConfig
-from dexvil.jobs.evaluate import evaluate_student
 from dexvil.networks.policy import (
     CHECKPOINT,
     CheckpointError,
@@ -67,7 +67,8 @@ def train(run: RunConfig, out: Path, *, resume: bool = False, progress: bool = T
     return TrainResult(run=Path(out), epochs=last.epochs, steps=last.steps, train_loss=last.train_loss,
                        valid_loss=None, success_rate=last.success_rate, success_ci95=last.success_ci95,
                        eval_episodes=trainer.eval_episodes, train_seconds=last.wall_seconds,
-                       rounds=len(history), trajectories=last.trajectories)
+                       shifted_success_rate=last.shifted_success_rate, rounds=len(history),
+                       trajectories=last.trajectories)
 
 
 def run_dagger(
@@ -228,11 +229,13 @@ def _adopt_bc_run(bc_run: Path, init_dataset: Path | None, out: Path) -> None:
 
 
 def _evaluate_adopted(out: Path, train: TrainConfig) -> TrainResult:
-    """Round 0 from an adopted BC run: its student on the held-out seeds."""
+    """Round 0 from an adopted BC run: its student on the held-out seeds (and under --eval-shift, as every
+    evaluation of a run)."""
     run_config, model = load_model(out)
     _, trainer = load_training_state(out)
-    summary = evaluate_student(model, run_config.env, train.eval_episodes, train.eval_seed, train.eval_workers)
+    scores = Lifecycle(out, run_config, train, main=False, progress=False).evaluate(model, trainer["step"])
     return TrainResult(run=out, epochs=trainer["epoch"], steps=trainer["step"],
                        train_loss=last_record(out / METRICS).get("train_loss"),
-                       valid_loss=None, success_rate=summary.success_rate, success_ci95=summary.success_ci95,
-                       eval_episodes=summary.episodes, train_seconds=trainer["train_seconds"])
+                       valid_loss=None, success_rate=scores["success_rate"], success_ci95=scores["success_ci95"],
+                       eval_episodes=scores["eval_episodes"], train_seconds=trainer["train_seconds"],
+                       shifted_success_rate=scores.get("shifted_success_rate"))

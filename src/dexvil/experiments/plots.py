@@ -102,18 +102,19 @@ def plot_dagger_curve(run: Path, out: Path | None = None) -> Path:
     out = Path(out) if out else run / "dagger_curve.png"
     figure, axes = plt.subplots(1, 3, figsize=(12, 3.6), dpi=110, sharey=True)
     success = [r.success_rate for r in rounds]
+    shifted = [r.shifted_success_rate for r in rounds]
+    has_shifted = all(rate is not None for rate in shifted)
     for axis, key, label in zip(axes, ("trajectories", "wall_seconds", "steps"),
                                 ("trajectories (aggregated)", "wall time (s)", "gradient steps")):
         axis.plot([getattr(r, key) for r in rounds], success, "o-", color="tab:green", label="clean")
-        if all(r.shifted_success_rate is not None for r in rounds):
-            axis.plot([getattr(r, key) for r in rounds], [r.shifted_success_rate for r in rounds], "s--",
-                      color="tab:orange", label="under --eval-shift")
+        if has_shifted:
+            axis.plot([getattr(r, key) for r in rounds], shifted, "s--", color="tab:orange", label="under --eval-shift")
         for r in rounds:
             axis.annotate(f"β={r.beta:.2g}", (getattr(r, key), r.success_rate), fontsize=7,
                           textcoords="offset points", xytext=(2, 4))
         axis.set_xlabel(label)
     axes[0].set_ylabel("student success (held out)")
-    if all(r.shifted_success_rate is not None for r in rounds):
+    if has_shifted:
         axes[0].legend(loc="best", fontsize=8)
     axes[0].set_ylim(-0.02, 1.05)
     figure.suptitle(f"{run.name}: DAgger")
