@@ -319,6 +319,11 @@ def test_randomized_students_train_under_shifts_and_join_the_robustness_table(sm
     assert len(mean_drop) == 1 and mean_drop[0].split(" | ")[4] == "1", "fov alone: the held-out factor is apart"
     clean = [line for line in table.splitlines() if line.startswith(("| pen | all | 0", "| pen | all | 1"))]
     assert len(clean) == 1 and clean[0].endswith("| 2 |"), "beside fig4's DAgger on its 2 test episodes"
+    section = table.split("Does randomised training hold success up")[1].split("\n\n")[1]
+    against = [line.split(" | ")[1:4] for line in section.splitlines()[2:]]
+    assert against == [["all", "mean of 2 factors", "hard"], ["all", "all", "hard"],
+                       ["held-out", "mean of 1 factor", "hard"], ["held-out", f"{RANDOMIZED_HELD_OUT} (held out)", "hard"],
+                       ["held-out", "all", "hard"]], "randomised − DAgger under the same shifts"
 
 
 def test_plans_the_few_demo_protocol():

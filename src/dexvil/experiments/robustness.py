@@ -6,8 +6,9 @@ on the first `episodes` test episodes under each factor alone and under all fact
 clean score on the same episodes is the first `episodes` of its test evaluation. The table gives success and the
 drop from clean with a paired interval (the same episodes, only the picture changed), and, per factor, whether
 touch holds success up: DAgger with touch minus DAgger without, paired on the same episodes; then each student's
-mean drop over the factors alone (a randomised student's held-out factor apart) and a randomised student's clean
-success beside Fig. 4's DAgger on the same test episodes. Scoring a final
+mean drop over the factors alone (a randomised student's held-out factor apart), whether randomised training holds
+success up (a randomised student minus Fig. 4's DAgger under the same shifts, paired on the same episodes) and a
+randomised student's clean success beside Fig. 4's DAgger on the same test episodes. Scoring a final
 student under shift reads the test episodes, as its clean score does; no choice reads either.
 
 OUT/robustness/<task>/<run>/seed0/<factors>-<level>.json holds each cell's per-episode results (a rerun skips
@@ -33,6 +34,8 @@ from dexvil.experiments.plan import RANDOMIZED_HELD_OUT, read_results
 STUDENTS = (("fig4", "bc"), ("fig4", "dagger"), ("fig5", "no-touch"), ("randomized", "all"),
             ("randomized", "held-out"))
 """The (experiment, run) of the students scored under shift."""
+RANDOMIZED_STUDENTS = tuple(name for experiment, name in STUDENTS if experiment == "randomized")
+"""The run names of the students trained under shifts."""
 ALL = "all"
 """Every factor at once."""
 
@@ -117,7 +120,7 @@ def write_robustness(out: Path, episodes: int | None = None, factors: Sequence[s
                   "same episodes: in success, and in drop from clean (below 0: touch loses less):", "",
                   "| task | shift | level | touch − no touch, success | touch − no touch, drop |", "|---|---|---|---|---|",
                   *touch]
-    lines += _mean_drop_rows(drops, factors, levels) + _clean_rows(students)
+    lines += _mean_drop_rows(drops, factors, levels) + _randomized_rows(cells, factors, levels) + _clean_rows(students)
     table = out / "robustness" / "robustness.md"
     table.parent.mkdir(parents=True, exist_ok=True)
     table.write_text("\n".join(lines) + "\n")
@@ -142,6 +145,37 @@ def _mean_drop_rows(drops: dict, factors: Sequence[str], levels: Sequence[str]) 
             "which its training never drew, apart):", "",
             "| task | student | level | mean drop | factors | held-out factor's drop |", "|---|---|---|---|---|---|",
             *rows]
+
+
+def _randomized_rows(cells: dict[tuple[str, str, str, str], np.ndarray], factors: Sequence[str],
+                     levels: Sequence[str]) -> list[str]:
+    """Does randomised training hold success up under shift? Each randomised student's shifted success minus Fig.
+    4's DAgger's (`cells` by task, run name, shift and level), paired on the same episodes: per level, each
+    episode's success averaged over the factors alone that both students have (a held-out student's unseen factor
+    apart; episodes resampled jointly), then the unseen factor, then all factors at once."""
+    rows = []
+    for task, name in sorted({key[:2] for key in cells if key[1] in RANDOMIZED_STUDENTS}):
+        apart = RANDOMIZED_HELD_OUT if name == "held-out" else None
+        for level in levels:
+            pairs = {shift: (cells[task, name, shift, level], cells[task, "dagger", shift, level])
+                     for shift in (*factors, ALL)
+                     if (task, name, shift, level) in cells and (task, "dagger", shift, level) in cells}
+            seen = [pair for shift, pair in pairs.items() if shift not in (apart, ALL)]
+            compared = []
+            if seen:  # one 1 × episodes row per student: the mean over the factors of each episode's success
+                compared.append((f"mean of {len(seen)} factor{'s' * (len(seen) > 1)}", *(np.mean([pair[i] for pair in seen], axis=0)
+                                                                   for i in (0, 1))))
+            compared += [(f"{shift} (held out)" if shift == apart else shift, *pairs[shift])
+                         for shift in (apart, ALL) if shift in pairs]
+            for label, a, b in compared:
+                rows.append(f"| {task} | {name} | {label} | {level} | {a.mean():.2f} | {b.mean():.2f} | "
+                            f"{_signed(paired_difference(a, b))} |")
+    if not rows:
+        return []
+    return ["", "Does randomised training hold success up under shift? Each randomised student minus Fig. 4's DAgger "
+            "(seed 0), paired on the same episodes (a mean over factors: each episode's success averaged over them):",
+            "", "| task | student | shifts | level | randomised | DAgger | randomised − DAgger |",
+            "|---|---|---|---|---|---|---|", *rows]
 
 
 def _clean_rows(by_key: dict[tuple[str, str], dict]) -> list[str]:
