@@ -132,7 +132,7 @@ def _mean_drop_rows(drops: dict, factors: Sequence[str], levels: Sequence[str]) 
     rows = []
     for task, name in sorted({key[:2] for key in drops}):
         for level in levels:
-            apart = RANDOMIZED_HELD_OUT if name == "held-out" else None
+            apart = _held_out(name)
             seen = [drops[task, name, factor, level][0] for factor in factors
                     if (task, name, factor, level) in drops and factor != apart]
             held = drops.get((task, name, apart, level))
@@ -155,16 +155,14 @@ def _randomized_rows(cells: dict[tuple[str, str, str, str], np.ndarray], factors
     apart; episodes resampled jointly), then the unseen factor, then all factors at once."""
     rows = []
     for task, name in sorted({key[:2] for key in cells if key[1] in RANDOMIZED_STUDENTS}):
-        apart = RANDOMIZED_HELD_OUT if name == "held-out" else None
+        apart = _held_out(name)
         for level in levels:
-            pairs = {shift: (cells[task, name, shift, level], cells[task, "dagger", shift, level])
-                     for shift in (*factors, ALL)
-                     if (task, name, shift, level) in cells and (task, "dagger", shift, level) in cells}
+            pairs = _shared_cells(cells, task, name, "dagger", (*factors, ALL), level)
             seen = [pair for shift, pair in pairs.items() if shift not in (apart, ALL)]
             compared = []
             if seen:  # one 1 × episodes row per student: the mean over the factors of each episode's success
-                compared.append((f"mean of {len(seen)} factor{'s' * (len(seen) > 1)}", *(np.mean([pair[i] for pair in seen], axis=0)
-                                                                   for i in (0, 1))))
+                label = f"mean of {len(seen)} factor{'s' * (len(seen) > 1)}"
+                compared.append((label, *(np.mean([pair[i] for pair in seen], axis=0) for i in (0, 1))))
             compared += [(f"{shift} (held out)" if shift == apart else shift, *pairs[shift])
                          for shift in (apart, ALL) if shift in pairs]
             for label, a, b in compared:
@@ -210,17 +208,29 @@ def _touch_rows(cleans: dict[tuple[str, str], np.ndarray], cells: dict[tuple[str
     episodes."""
     rows = []
     for task in sorted({task for task, _ in cleans}):
-        pairs = [(name, level) for level in levels for name in names
-                 if (task, "dagger", name, level) in cells and (task, "no-touch", name, level) in cells]
+        pairs = [(name, level, a, b) for level in levels
+                 for name, (a, b) in _shared_cells(cells, task, "dagger", "no-touch", names, level).items()]
         if not pairs:
             continue
         clean = cleans[task, "dagger"], cleans[task, "no-touch"]
         rows.append(f"| {task} | clean | – | {_signed(paired_difference(*clean))} | – |")
-        for name, level in pairs:
-            a, b = cells[task, "dagger", name, level], cells[task, "no-touch", name, level]
+        for name, level, a, b in pairs:
             drops = paired_difference(clean[0] - a, clean[1] - b)
             rows.append(f"| {task} | {name} | {level} | {_signed(paired_difference(a, b))} | {_signed(drops)} |")
     return rows
+
+
+def _held_out(name: str) -> str | None:
+    """The factor student `name`'s training never drew (the randomized held-out student's), or None."""
+    return RANDOMIZED_HELD_OUT if name == "held-out" else None
+
+
+def _shared_cells(cells: dict[tuple[str, str, str, str], np.ndarray], task: str, a: str, b: str,
+                  shifts: Sequence[str], level: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The shifts of `shifts` under which both of `task`'s students `a` and `b` have a cell at `level`, with their
+    two cells (`cells` by task, run name, shift and level)."""
+    return {shift: (cells[task, a, shift, level], cells[task, b, shift, level]) for shift in shifts
+            if (task, a, shift, level) in cells and (task, b, shift, level) in cells}
 
 
 def _signed(difference: tuple[float, float, float]) -> str:
